@@ -3,7 +3,9 @@ project(rsb_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(nav_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlanarPose.msg"
@@ -13,8 +15,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WheelCommand.msg"
   "msg/WheelState.msg"
   "msg/SimEvent.msg"
+  "msg/BarrelProgress.msg"
+  "msg/LeadState.msg"
+  "msg/Plan.msg"
   "srv/InjectFault.srv"
-  DEPENDENCIES std_msgs
+  "action/Deploy.action"
+  DEPENDENCIES builtin_interfaces std_msgs nav_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -3,14 +3,17 @@
 <package format="3">
   <name>rsb_msgs</name>
   <version>0.1.0</version>
-  <description>Interfaces of the robotic safety barrel system: lead-to-barrel commands, barrel status, heartbeat and wheel I/O.</description>
+  <description>Interfaces of the robotic safety barrel system: lead-to-barrel commands, barrel status, heartbeat, wheel I/O, the lead's state and plan, and the Deploy action.</description>
   <maintainer email="rsb@example.invalid">RSB team</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
+  <depend>nav_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
