@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 SIZES = (5, 20, 100)
-GOALS = {5: 200.0, 100: 20.0}      # issue 3: >= 200x real time for 5 barrels, >= 20x for 100
+GOALS = {5: 200.0, 100: 20.0}      # goals: >= 200x real time for 5 barrels, >= 20x for 100
 
 
 def scene_poses(n: int) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""`rsb plan SCENARIO --json OUT`: the lead's global plan of a scenario, validated, as JSON (issue 5 item 4)."""
+"""`rsb plan SCENARIO --json OUT`: the lead's global plan of a scenario, validated, as JSON."""
 from __future__ import annotations
 
 import json
