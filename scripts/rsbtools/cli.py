@@ -114,7 +114,7 @@ def _demo(args) -> int:
 
 def _test(extra) -> int:
     import subprocess
-    cmd = [sys.executable, "-m", "pytest", str(paths.REPO / "tests"), *extra]
+    cmd = [sys.executable, "-m", "pytest", *extra]     # no path given: pytest.ini's testpaths
     return subprocess.call(cmd, cwd=paths.REPO)
 
 

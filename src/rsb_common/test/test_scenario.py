@@ -20,7 +20,7 @@ from rsb_common.scenario import (
     polygon_is_simple,
 )
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 SHIPPED = ("default.yaml", "targets_small.yaml", "lane_closure_field_test.yaml")
 
 BASE = {

@@ -21,7 +21,7 @@ from rsb_lead.formation import (
     taper_positions,
 )
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 DEFAULT = load_scenario(SCENARIOS / "default.yaml")
 FIELD = load_scenario(SCENARIOS / "lane_closure_field_test.yaml")
 

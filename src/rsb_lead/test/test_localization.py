@@ -31,7 +31,7 @@ from rsb_lead.localization import (
 )
 from rsb_sim.laser import LaserParams, box_segments, polyline_segments, ray_circle, scan, world_geometry
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 FIELD = load_scenario(SCENARIOS / "lane_closure_field_test.yaml")
 R = FIELD.robot.radius
 LMS = LaserParams(resolution_deg=FIELD.laser.resolution_deg, max_range=FIELD.laser.max_range)

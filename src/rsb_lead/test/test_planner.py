@@ -1,8 +1,8 @@
-"""The lead's global planner (thesis chapter 3): paths, coordination spaces, validation, `rsb plan`."""
+"""The lead's global planner (thesis chapter 3): paths, coordination spaces, validation."""
 from __future__ import annotations
 
-import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +13,7 @@ from rsb_lead.coordination_space import BarrelPlan, Plan, PlannerConfig, plan_ve
 from rsb_lead.global_paths import NoPath, plan_path
 from rsb_lead.plan_validation import PlanInvalid, validate
 
-from conftest import REPO, rsb
-
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 WIDE = [(-20.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-20.0, 20.0)]
 
 
@@ -124,80 +123,14 @@ def test_validator_catches_a_colliding_plan():
     assert not validate(fast, WIDE)["speed_ok"]
 
 
-@pytest.mark.parametrize("name", ["lane_closure_field_test.yaml", "default.yaml", "targets_small.yaml"])
-def test_rsb_plan_writes_a_valid_plan(tmp_path, name):
-    out = tmp_path / "plan.json"
-    proc = rsb("plan", REPO / "scenarios" / name, "--json", out, check=True)
-    assert "makespan" in proc.stdout
-    doc = json.loads(out.read_text())
-    assert doc["in_work_area"] and doc["visibility_ok"] and doc["speed_ok"]
-    sc = load_scenario(REPO / "scenarios" / name)
-    assert doc["min_separation_m"] >= sc.robot.safety_distance
-    assert doc["makespan_s"] >= doc["lower_bound_s"] > 0 and doc["plan_time_s"] > 0
-    assert sorted(b["id"] for b in doc["barrels"]) == sc.barrel_ids()
-    for b in doc["barrels"]:
-        traj = np.array(b["trajectory"])
-        assert traj[0, 0] == 0.0 and traj[-1, 0] == pytest.approx(doc["makespan_s"])
-        start = next(s.pose for s in sc.barrels if s.id == b["id"])
-        assert traj[0, 1:3] == pytest.approx(start[:2], abs=1e-4) and traj[-1, 1:3] == pytest.approx(b["target"], abs=1e-4)
-
-
 def test_plan_samples_interpolate_within_1_cm():
     from rsb_lead.planner import plan_scenario
-    res = plan_scenario(load_scenario(REPO / "scenarios" / "lane_closure_field_test.yaml"))
+    res = plan_scenario(load_scenario(SCENARIOS / "lane_closure_field_test.yaml"))
     coarse, fine = res.plan.sample(0.1), res.plan.sample(0.01)
     for i in coarse:
         x = np.interp(fine[i][:, 0], coarse[i][:, 0], coarse[i][:, 1])
         y = np.interp(fine[i][:, 0], coarse[i][:, 0], coarse[i][:, 2])
         assert np.hypot(x - fine[i][:, 1], y - fine[i][:, 2]).max() < 0.01
-
-
-def test_rsb_plan_infeasible_request_writes_nothing(tmp_path):
-    text = (REPO / "scenarios" / "targets_small.yaml").read_text()
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(text.replace("[8.0, -1.5]", "[4.5, -3.9]"))   # barrel 1's target is barrel 2's start, 2 stays...
-    bad.write_text(bad.read_text().replace("- {id: 2, position: [10.0, -0.5]}", "- {id: 2, position: [4.5, -3.9]}"))
-    out = tmp_path / "plan.json"
-    proc = rsb("plan", bad, "--json", out)
-    assert proc.returncode != 0 and not out.exists()
-    assert "rsb plan:" in proc.stderr and "Traceback" not in proc.stderr
-
-
-def _bad_closure(tmp_path):
-    bad = tmp_path / "bad_taper.yaml"
-    bad.write_text((REPO / "scenarios" / "lane_closure_field_test.yaml").read_text()
-                   .replace("start_x: 6.0", "start_x: 24.0"))            # the taper runs past the work area (x <= 25)
-    return bad
-
-
-def test_rsb_plan_rejects_an_impossible_lane_closure(tmp_path):
-    out = tmp_path / "plan.json"
-    proc = rsb("plan", _bad_closure(tmp_path), "--json", out)
-    assert proc.returncode == 1 and not out.exists()
-    assert "outside the work area" in proc.stderr and "Traceback" not in proc.stderr
-
-
-def test_lead_refuses_an_impossible_goal_before_moving_any_barrel(tmp_path):
-    """Through the graph: the lead checks the goal first; no barrel gets a command, the run says why."""
-    from rsb_common import topics
-
-    from runhelpers import bag_messages
-    bag = tmp_path / "bag"
-    proc = rsb("run", _bad_closure(tmp_path), "--bag", bag, "--duration", 3, "--quiet", timeout=120)
-    assert proc.returncode == 1, proc.stderr[-2000:]
-    assert "deployment not completed: failed" in proc.stderr and "the goal cannot be planned" in proc.stderr
-    assert not list(bag_messages(bag, topics.RADIO_PREFIX))              # nothing was sent to any barrel
-
-
-def test_campaign_runs_seeded_placements(tmp_path):
-    """`rsb campaign`: two seeded shoulder placements in process, both completed with no collision."""
-    out = tmp_path / "campaign.json"
-    proc = rsb("campaign", "--runs", 2, "--json", out, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    doc = json.loads(out.read_text())
-    assert doc["summary"]["completed"] == 2 and doc["summary"]["collisions"] == 0
-    assert [r["seed"] for r in doc["runs"]] == [1, 2]
-    assert all(r["max_final_error_m"] <= 0.11 and r["completion_time_s"] >= r["lower_bound_s"] for r in doc["runs"])
 
 
 def test_one_priority_per_separated_obstacle():
@@ -209,7 +142,7 @@ def test_one_priority_per_separated_obstacle():
     assert _active(prio, {1: 0.0, 2: 0.0}) == [(1, 2)]
     assert _active(prio, {1: 1.5, 2: 0.2}) == [(2, 1)]        # barrel 1 is beyond the first obstacle
     assert _active(prio, {1: 4.5, 2: 0.2}) == []              # both passed: no constraint left
-    sc = load_scenario(REPO / "scenarios" / "default.yaml")
+    sc = load_scenario(SCENARIOS / "default.yaml")
     from rsb_lead.planner import config_for, plan_scenario
     res = plan_scenario(sc)
     regions = obstacle_regions({i: b.path for i, b in res.plan.barrels.items()}, config_for(sc))

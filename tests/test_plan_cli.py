@@ -1,0 +1,77 @@
+"""`rsb plan` and `rsb campaign` on the shipped scenarios, and the lead refusing an impossible goal in a graph run."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rsb_common.scenario import load_scenario
+
+from conftest import REPO, rsb
+
+
+@pytest.mark.parametrize("name", ["lane_closure_field_test.yaml", "default.yaml", "targets_small.yaml"])
+def test_rsb_plan_writes_a_valid_plan(tmp_path, name):
+    out = tmp_path / "plan.json"
+    proc = rsb("plan", REPO / "scenarios" / name, "--json", out, check=True)
+    assert "makespan" in proc.stdout
+    doc = json.loads(out.read_text())
+    assert doc["in_work_area"] and doc["visibility_ok"] and doc["speed_ok"]
+    sc = load_scenario(REPO / "scenarios" / name)
+    assert doc["min_separation_m"] >= sc.robot.safety_distance
+    assert doc["makespan_s"] >= doc["lower_bound_s"] > 0 and doc["plan_time_s"] > 0
+    assert sorted(b["id"] for b in doc["barrels"]) == sc.barrel_ids()
+    for b in doc["barrels"]:
+        traj = np.array(b["trajectory"])
+        assert traj[0, 0] == 0.0 and traj[-1, 0] == pytest.approx(doc["makespan_s"])
+        start = next(s.pose for s in sc.barrels if s.id == b["id"])
+        assert traj[0, 1:3] == pytest.approx(start[:2], abs=1e-4) and traj[-1, 1:3] == pytest.approx(b["target"], abs=1e-4)
+
+
+def test_rsb_plan_infeasible_request_writes_nothing(tmp_path):
+    text = (REPO / "scenarios" / "targets_small.yaml").read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("[8.0, -1.5]", "[4.5, -3.9]"))   # barrel 1's target is barrel 2's start, 2 stays...
+    bad.write_text(bad.read_text().replace("- {id: 2, position: [10.0, -0.5]}", "- {id: 2, position: [4.5, -3.9]}"))
+    out = tmp_path / "plan.json"
+    proc = rsb("plan", bad, "--json", out)
+    assert proc.returncode != 0 and not out.exists()
+    assert "rsb plan:" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def _bad_closure(tmp_path):
+    bad = tmp_path / "bad_taper.yaml"
+    bad.write_text((REPO / "scenarios" / "lane_closure_field_test.yaml").read_text()
+                   .replace("start_x: 6.0", "start_x: 24.0"))            # the taper runs past the work area (x <= 25)
+    return bad
+
+
+def test_rsb_plan_rejects_an_impossible_lane_closure(tmp_path):
+    out = tmp_path / "plan.json"
+    proc = rsb("plan", _bad_closure(tmp_path), "--json", out)
+    assert proc.returncode == 1 and not out.exists()
+    assert "outside the work area" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_lead_refuses_an_impossible_goal_before_moving_any_barrel(tmp_path):
+    """Through the graph: the lead checks the goal first; no barrel gets a command, the run says why."""
+    from rsb_common import topics
+
+    from runhelpers import bag_messages
+    bag = tmp_path / "bag"
+    proc = rsb("run", _bad_closure(tmp_path), "--bag", bag, "--duration", 3, "--quiet", timeout=120)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "deployment not completed: failed" in proc.stderr and "the goal cannot be planned" in proc.stderr
+    assert not list(bag_messages(bag, topics.RADIO_PREFIX))              # nothing was sent to any barrel
+
+
+def test_campaign_runs_seeded_placements(tmp_path):
+    """`rsb campaign`: two seeded shoulder placements in process, both completed with no collision."""
+    out = tmp_path / "campaign.json"
+    proc = rsb("campaign", "--runs", 2, "--json", out, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = json.loads(out.read_text())
+    assert doc["summary"]["completed"] == 2 and doc["summary"]["collisions"] == 0
+    assert [r["seed"] for r in doc["runs"]] == [1, 2]
+    assert all(r["max_final_error_m"] <= 0.11 and r["completion_time_s"] >= r["lower_bound_s"] for r in doc["runs"])
