@@ -12,6 +12,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},     # colcon test runs pytest on test/ when this names it
     zip_safe=True,
     maintainer='RSB team',
     maintainer_email='rsb@example.invalid',

@@ -16,6 +16,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},     # colcon test runs pytest on test/ when this names it
     zip_safe=True,
     maintainer='RSB team',
     maintainer_email='rsb@example.invalid',
