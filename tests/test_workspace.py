@@ -122,3 +122,22 @@ def test_domain_leases_are_exclusive():
     finally:
         a.release()
     rosenv.DomainLease(a.domain_id).release()     # freed with its holder
+
+
+@pytest.mark.parametrize("pkg", ["rsb_common", "rsb_sim", "rsb_lead", "rsb_barrel"])
+def test_colcon_test_finds_the_unit_tests(pkg):
+    """`colcon test` runs pytest on an ament_python package only when setup.py names pytest as a test extra;
+    rosdep installs it from package.xml's test_depend; the tests are in test/, which pytest.ini's testpaths cover."""
+    import ast
+    import configparser
+
+    root = REPO / "src" / pkg
+    call = next(n for n in ast.walk(ast.parse((root / "setup.py").read_text()))
+                if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "setup")
+    extras = next(ast.literal_eval(k.value) for k in call.keywords if k.arg == "extras_require")
+    assert "pytest" in extras["test"]
+    assert "python3-pytest" in {d.text for d in ET.parse(root / "package.xml").getroot().iter("test_depend")}
+    assert list((root / "test").glob("test_*.py"))
+    ini = configparser.ConfigParser()
+    ini.read(REPO / "pytest.ini")
+    assert any(root / "test" in REPO.glob(tp) for tp in ini["pytest"]["testpaths"].split()), "not in testpaths"
