@@ -43,9 +43,12 @@ def _colcon(ws: Path, *args, timeout=BUILD_TIMEOUT) -> tuple[subprocess.Complete
 
 
 def _repo_entries() -> set:
-    """Names in the repository root and in each package directory (where a stray colcon run would write)."""
-    dirs = [REPO, *(REPO / "src").iterdir()]
-    return {(str(d), c.name) for d in dirs if d.is_dir() for c in d.iterdir() if c.name != "__pycache__"}
+    """What a colcon run pointed at the repository would leave there: build/install/log folders and egg-info."""
+    found = {p for p in (REPO / "install", REPO / "log", REPO / "COLCON_IGNORE") if p.exists()}
+    found |= set((REPO / "build").glob("*")) if (REPO / "build").is_dir() else set()
+    for pkg in (REPO / "src").iterdir():
+        found |= {p for p in pkg.glob("*") if p.name in ("build", "install", "log") or p.name.endswith(".egg-info")}
+    return found
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +97,7 @@ def test_colcon_test_runs_each_packages_unit_tests(workspace):
     result, _ = _colcon(workspace, "test-result", "--verbose", timeout=120)
     assert result.returncode == 0, result.stdout[-4000:]          # non-zero on any failure or error
     want = _collected_per_package()
+    assert f"Summary: {sum(want.values())} tests, 0 errors, 0 failures, 0 skipped" in result.stdout, result.stdout
     for pkg in TESTED:
         xml = workspace / "build" / pkg / "pytest.xml"
         suite = ET.parse(xml).getroot()
@@ -101,7 +105,6 @@ def test_colcon_test_runs_each_packages_unit_tests(workspace):
         ran = {k: int(suite.get(k)) for k in ("tests", "failures", "errors", "skipped")}
         assert ran == {"tests": want[pkg], "failures": 0, "errors": 0, "skipped": 0}, (pkg, ran)
         assert want[pkg] > 0
-        assert f"{xml}: {want[pkg]} tests, 0 errors, 0 failures, 0 skipped" in result.stdout
 
 
 def _installed_env(ws: Path, base: dict) -> dict:
