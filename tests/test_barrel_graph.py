@@ -17,8 +17,8 @@ from dataclasses import fields
 import pytest
 
 from rsb_common import topics
+from rsb_experiments.repeat_experiment import SCHEME_LAW
 from rsb_sim.dynamics import OdometryErrors
-from rsb_sim.repeat_experiment import SCHEME_LAW
 from rsbtools import paths, rosenv
 
 from runhelpers import publish_until

@@ -11,11 +11,12 @@ from rsb_barrel.dead_reckoning import DeadReckoning
 from rsb_barrel.heartbeat import BOOT, CAUSE_RUN_DISABLED, CAUSE_TIMEOUT, ENABLED, TRIPPED, HeartbeatWatchdog
 from rsb_barrel.pid import WheelPID
 from rsb_common.integrity import seal_command
+from rsb_msgs.msg import BarrelCommand, BarrelStatus
 
 
 def cmd(**kw):
     """A valid MOVE to (1, 1), with fields overridden by kw ('waypoint.x': ...), sealed after the changes."""
-    c = cc.command_record(1, 5, cc.MODE_MOVE, (0.0, 0.0, 0.0), (1.0, 1.0, 0.0), 5.0, stamp=(1, 0))
+    c = cc.command_record(1, 5, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (1.0, 1.0, 0.0), 5.0, stamp=(1, 0))
     for k, v in kw.items():
         obj, _, attr = k.rpartition(".")
         setattr(getattr(c, obj) if obj else c, attr, v)
@@ -36,23 +37,23 @@ def test_tampered_command_rejected_for_integrity():
     c = cmd()
     c.waypoint.x = 1.01          # changed after sealing
     v = verdict(c)
-    assert (v.accepted, v.reason) == (False, cc.REJECT_INTEGRITY)
+    assert (v.accepted, v.reason) == (False, BarrelStatus.REJECT_INTEGRITY)
 
 
 @pytest.mark.parametrize("kw,reason,text", [
-    ({"barrel_id": 2}, cc.REJECT_WRONG_ID, "addressed to barrel 2"),
-    ({"seq": 4}, cc.REJECT_DUPLICATE_SEQ, "already accepted"),
-    ({"seq": 3}, cc.REJECT_STALE_SEQ, "older than last accepted 4"),
-    ({"waypoint.x": math.nan}, cc.REJECT_NOT_FINITE, "waypoint.x"),
-    ({"measured_pose.yaw": math.inf}, cc.REJECT_NOT_FINITE, "measured_pose.yaw"),
-    ({"duration": -math.inf}, cc.REJECT_NOT_FINITE, "duration"),
-    ({"mode": 9}, cc.REJECT_OUT_OF_RANGE, "mode 9 unknown"),
-    ({"time_law": 2}, cc.REJECT_OUT_OF_RANGE, "time_law 2 unknown (known: 0 cubic, 1 trapezoid)"),
-    ({"duration": 0.0}, cc.REJECT_OUT_OF_RANGE, "duration 0 s outside"),
-    ({"duration": 61.0}, cc.REJECT_OUT_OF_RANGE, "duration 61 s outside"),
-    ({"waypoint.x": 3.0, "waypoint.y": 3.0}, cc.REJECT_OUT_OF_RANGE, "4.24 m away"),
-    ({"measured_pose.x": 2e4, "waypoint.x": 2e4}, cc.REJECT_OUT_OF_RANGE, "measured_pose.x, waypoint.x beyond"),
-    ({"mode": cc.MODE_HOLD, "duration": -1.0}, cc.REJECT_OUT_OF_RANGE, "negative"),
+    ({"barrel_id": 2}, BarrelStatus.REJECT_WRONG_ID, "addressed to barrel 2"),
+    ({"seq": 4}, BarrelStatus.REJECT_DUPLICATE_SEQ, "already accepted"),
+    ({"seq": 3}, BarrelStatus.REJECT_STALE_SEQ, "older than last accepted 4"),
+    ({"waypoint.x": math.nan}, BarrelStatus.REJECT_NOT_FINITE, "waypoint.x"),
+    ({"measured_pose.yaw": math.inf}, BarrelStatus.REJECT_NOT_FINITE, "measured_pose.yaw"),
+    ({"duration": -math.inf}, BarrelStatus.REJECT_NOT_FINITE, "duration"),
+    ({"mode": 9}, BarrelStatus.REJECT_OUT_OF_RANGE, "mode 9 unknown"),
+    ({"time_law": 2}, BarrelStatus.REJECT_OUT_OF_RANGE, "time_law 2 unknown (known: 0 cubic, 1 trapezoid)"),
+    ({"duration": 0.0}, BarrelStatus.REJECT_OUT_OF_RANGE, "duration 0 s outside"),
+    ({"duration": 61.0}, BarrelStatus.REJECT_OUT_OF_RANGE, "duration 61 s outside"),
+    ({"waypoint.x": 3.0, "waypoint.y": 3.0}, BarrelStatus.REJECT_OUT_OF_RANGE, "4.24 m away"),
+    ({"measured_pose.x": 2e4, "waypoint.x": 2e4}, BarrelStatus.REJECT_OUT_OF_RANGE, "measured_pose.x, waypoint.x beyond"),
+    ({"mode": BarrelCommand.MODE_HOLD, "duration": -1.0}, BarrelStatus.REJECT_OUT_OF_RANGE, "negative"),
 ])
 def test_bad_commands_rejected_with_reason(kw, reason, text):
     v = verdict(cmd(**kw))
@@ -60,20 +61,20 @@ def test_bad_commands_rejected_with_reason(kw, reason, text):
 
 
 def test_motion_needs_run_enable_but_stop_and_hold_do_not():
-    assert verdict(cmd(), enabled=False).reason == cc.REJECT_NOT_ENABLED
-    assert verdict(cmd(mode=cc.MODE_TURN_IN_PLACE), enabled=False).reason == cc.REJECT_NOT_ENABLED
-    assert verdict(cmd(mode=cc.MODE_STOP), enabled=False).accepted
-    assert verdict(cmd(mode=cc.MODE_HOLD), enabled=False).accepted
+    assert verdict(cmd(), enabled=False).reason == BarrelStatus.REJECT_NOT_ENABLED
+    assert verdict(cmd(mode=BarrelCommand.MODE_TURN_IN_PLACE), enabled=False).reason == BarrelStatus.REJECT_NOT_ENABLED
+    assert verdict(cmd(mode=BarrelCommand.MODE_STOP), enabled=False).accepted
+    assert verdict(cmd(mode=BarrelCommand.MODE_HOLD), enabled=False).accepted
 
 
 def test_unsupported_mode_rejected():
-    v = verdict(cmd(), supported_modes=frozenset({cc.MODE_STOP, cc.MODE_HOLD}))
-    assert v.reason == cc.REJECT_OUT_OF_RANGE and "MOVE not supported" in v.detail
+    v = verdict(cmd(), supported_modes=frozenset({BarrelCommand.MODE_STOP, BarrelCommand.MODE_HOLD}))
+    assert v.reason == BarrelStatus.REJECT_OUT_OF_RANGE and "MOVE not supported" in v.detail
 
 
 def test_first_command_after_boot_is_accepted_from_seq_1():
     assert cc.check_command(cmd(seq=1), 1, 0, True).accepted
-    assert cc.check_command(cmd(seq=0), 1, 0, True).reason == cc.REJECT_DUPLICATE_SEQ
+    assert cc.check_command(cmd(seq=0), 1, 0, True).reason == BarrelStatus.REJECT_DUPLICATE_SEQ
 
 
 # -- heartbeat watchdog ----------------------------------------------------------------------

@@ -6,8 +6,8 @@ import math
 import re
 
 from rsb_common.scenario import load_scenario
+from rsb_experiments.field_test import run_field_test
 from rsb_lead.deployment import DONE, STOPPED
-from rsb_lead.field_test import run_field_test
 from rsbtools.experiments import configured_controller, configured_plant
 
 from conftest import REPO

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rsb_common.scenario import LaneClosure, load_scenario, point_in_polygon
+from rsb_common.geometry import point_in_polygon
+from rsb_common.scenario import LaneClosure, load_scenario
 from rsb_lead.formation import (
     FOOT,
     bottleneck_assignment,

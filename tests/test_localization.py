@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rsb_common.raycast import box_segments, polyline_segments, ray_circle, world_geometry
 from rsb_common.scenario import load_scenario
 from rsb_lead.localization import (
     NO_DETECTION,
@@ -29,7 +30,7 @@ from rsb_lead.localization import (
     segment_scan,
     visible_beams,
 )
-from rsb_sim.laser import LaserParams, box_segments, polyline_segments, ray_circle, scan, world_geometry
+from rsb_sim.laser import LaserParams, scan
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 FIELD = load_scenario(SCENARIOS / "lane_closure_field_test.yaml")

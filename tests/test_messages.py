@@ -72,13 +72,11 @@ def test_wheel_command_range_constants():
     assert (WheelCommand.MIN_COMMAND, WheelCommand.MAX_COMMAND) == (-15, 15)
 
 
-def test_python_constants_match_the_interfaces():
-    """The ROS-free controller mirrors the message constants; they must not drift apart."""
-    for name in ("STOP", "HOLD", "MOVE", "TURN_IN_PLACE"):
-        assert getattr(cc, f"MODE_{name}") == getattr(BarrelCommand, f"MODE_{name}")
-    for name in ("NONE", "INTEGRITY", "WRONG_ID", "STALE_SEQ", "DUPLICATE_SEQ", "NOT_FINITE", "OUT_OF_RANGE",
-                 "NOT_ENABLED"):
-        assert getattr(cc, f"REJECT_{name}") == getattr(BarrelStatus, f"REJECT_{name}")
+def test_protocol_constants_come_from_the_interfaces():
+    """The ROS-free controller uses the generated message constants; it keeps no Python copies."""
+    copies = [n for n in vars(cc) if n.startswith(("MODE_STOP", "MODE_HOLD", "MODE_MOVE", "MODE_TURN", "REJECT_"))]
+    assert copies == []
+    assert set(cc.MODE_NAMES) == {getattr(BarrelCommand, f"MODE_{n}") for n in ("STOP", "HOLD", "MOVE", "TURN_IN_PLACE")}
     from rsb_common import time_law
     assert {code: name for code, name in time_law.NAMES.items()} == {
         getattr(BarrelCommand, f"TIME_LAW_{n.upper()}"): n for n in time_law.NAMES.values()}

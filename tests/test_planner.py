@@ -10,7 +10,7 @@ import pytest
 from rsb_common import time_law
 from rsb_common.scenario import load_scenario
 from rsb_lead.coordination_space import BarrelPlan, Plan, PlannerConfig, plan_velocities, visible_beams
-from rsb_lead.global_paths import NoPath, plan_path
+from rsb_lead.global_paths import NoPath, plan_global_path
 from rsb_lead.plan_validation import PlanInvalid, validate
 
 from conftest import REPO, rsb
@@ -21,7 +21,7 @@ WIDE = [(-20.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-20.0, 20.0)]
 def test_parabola_coefficient_eq_3_3_and_implicit_form_eq_3_9():
     """Start (1, 2) heading 30 deg, target (4, 5): X_f' and Y_f' by eq. 3-1/3-2, c = Y_f'/X_f'^2 (eq. 3-3)."""
     start, target = (1.0, 2.0, math.radians(30)), (4.0, 5.0)
-    p = plan_path(1, start, target, WIDE)
+    p = plan_global_path(1, start, target, WIDE)
     c30, s30 = math.cos(math.radians(30)), math.sin(math.radians(30))
     xf = 3.0 * c30 + 3.0 * s30                           # eq. 3-1
     yf = 3.0 * math.sin(-math.radians(30)) + 3.0 * c30    # eq. 3-2
@@ -36,22 +36,22 @@ def test_parabola_coefficient_eq_3_3_and_implicit_form_eq_3_9():
 def test_path_leaving_the_work_area_turns_in_place_first():
     """Heading +y at the top edge of a narrow strip: the parabola would bulge out; a turn in place fixes it."""
     strip = [(0.0, 0.0), (10.0, 0.0), (10.0, 1.0), (0.0, 1.0)]
-    p = plan_path(1, (1.0, 0.8, math.pi / 2), (6.0, 0.5), strip)
+    p = plan_global_path(1, (1.0, 0.8, math.pi / 2), (6.0, 0.5), strip)
     assert p.turn != 0.0
     assert all(0.0 <= y <= 1.0 for _, y in p.points(np.linspace(0, p.length, 50)))
-    straight = plan_path(1, (1.0, 0.5, 0.0), (6.0, 0.5), strip)
+    straight = plan_global_path(1, (1.0, 0.5, 0.0), (6.0, 0.5), strip)
     assert straight.turn == 0.0 and straight.length == pytest.approx(5.0)
 
 
 def test_singular_target_abeam_turns_in_place():
-    p = plan_path(1, (0.0, 0.0, 0.0), (0.0, 3.0), WIDE)          # X_f' = 0: no parabola (thesis 3.3.2)
+    p = plan_global_path(1, (0.0, 0.0, 0.0), (0.0, 3.0), WIDE)          # X_f' = 0: no parabola (thesis 3.3.2)
     assert abs(p.turn) > 0 and p.points(p.length) == pytest.approx((0.0, 3.0), abs=1e-9)
 
 
 def test_no_path_is_a_clear_error():
     box = [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)]
     with pytest.raises(NoPath, match="barrel 4: no parabola from"):
-        plan_path(4, (1.0, 1.0, 0.0), (5.0, 1.0), box)           # target outside the area
+        plan_global_path(4, (1.0, 1.0, 0.0), (5.0, 1.0), box)           # target outside the area
 
 
 def _cfg(**kw):
@@ -62,7 +62,7 @@ def test_crossing_paths_one_barrel_yields():
     """Two barrels whose straight paths cross at the same time: the plan keeps them apart; one waits. (The laser
     looks at the crossing from the side, so neither hides the other on the way: with the thesis's cubic law at the
     full speed. Other timings let barrel 1 hide barrel 2 near its end.)"""
-    paths = {1: plan_path(1, (-3.0, 0.0, 0.0), (3.0, 0.0), WIDE), 2: plan_path(2, (0.0, -3.0, math.pi / 2), (0.0, 3.0), WIDE)}
+    paths = {1: plan_global_path(1, (-3.0, 0.0, 0.0), (3.0, 0.0), WIDE), 2: plan_global_path(2, (0.0, -3.0, math.pi / 2), (0.0, 3.0), WIDE)}
     cfg = PlannerConfig(laser_pose=(10.0, -8.0, 3 * math.pi / 4), lead_clearance=0.0, time_law=time_law.CUBIC,
                         peak_speed_fraction=1.0)
     plan = plan_velocities(paths, cfg)
@@ -79,12 +79,12 @@ def test_barrel_passing_behind_another_waits_to_stay_visible():
     """Barrel 2 stands between the scanner and barrel 1's path: barrel 1 may not move while hidden, so the plan
     either routes it while visible or waits; the validator's ray casting confirms every moving barrel is seen."""
     cfg = _cfg()
-    paths = {1: plan_path(1, (-4.0, 2.0, 0.0), (4.0, 2.0), WIDE), 2: plan_path(2, (0.0, -2.0, 0.0), (0.0, -2.0), WIDE)}
+    paths = {1: plan_global_path(1, (-4.0, 2.0, 0.0), (4.0, 2.0), WIDE), 2: plan_global_path(2, (0.0, -2.0, 0.0), (0.0, -2.0), WIDE)}
     hidden = visible_beams(cfg, np.array([0.0, 2.0]), [np.array([0.0, -2.0])])
     assert hidden < cfg.min_beams                                 # the middle of 1's path is behind 2
     with pytest.raises(ValueError, match="no priority combination"):
         plan_velocities(paths, cfg)                              # 2 never moves: 1 can never pass
-    paths[2] = plan_path(2, (0.0, -2.0, -0.9), (2.5, -5.0), WIDE)  # 2 moves out of the line of sight
+    paths[2] = plan_global_path(2, (0.0, -2.0, -0.9), (2.5, -5.0), WIDE)  # 2 moves out of the line of sight
     plan = plan_velocities(paths, cfg)
     report = validate(plan, WIDE)
     assert report["ok"] and report["visibility_ok"], report["problems"]
@@ -92,7 +92,7 @@ def test_barrel_passing_behind_another_waits_to_stay_visible():
 
 
 def test_visible_beams_agree_with_the_ray_caster():
-    from rsb_sim.laser import cast
+    from rsb_common.raycast import cast
     cfg = _cfg()
     rng = np.random.default_rng(1)
     angles = math.pi / 2 - math.pi / 2 + cfg.laser_resolution * np.arange(361)
@@ -111,8 +111,8 @@ def test_visible_beams_agree_with_the_ray_caster():
 def test_validator_catches_a_colliding_plan():
     """A hand-made plan that drives two barrels head-on into each other."""
     cfg = _cfg()
-    a = plan_path(1, (-2.0, 0.0, 0.0), (2.0, 0.0), WIDE)
-    b = plan_path(2, (2.0, 0.3, math.pi), (-2.0, 0.3), WIDE)
+    a = plan_global_path(1, (-2.0, 0.0, 0.0), (2.0, 0.0), WIDE)
+    b = plan_global_path(2, (2.0, 0.3, math.pi), (-2.0, 0.3), WIDE)
     plan = Plan(cfg, {1: BarrelPlan(a, [("move", 0.0, 1.6), ("move", 1.6, 3.2), ("move", 3.2, 4.0)], cfg.period),
                       2: BarrelPlan(b, [("move", 0.0, 1.6), ("move", 1.6, 3.2), ("move", 3.2, 4.0)], cfg.period)}, [])
     report = validate(plan, WIDE)

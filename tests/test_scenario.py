@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rsb_common.geometry import point_in_polygon
 from rsb_common.scenario import (
     BarrelSpec,
     LaneClosure,
@@ -16,7 +17,6 @@ from rsb_common.scenario import (
     TargetSpec,
     load_scenario,
     load_scenario_dict,
-    point_in_polygon,
     polygon_is_simple,
 )
 

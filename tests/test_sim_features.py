@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 from rsb_common import topics
+from rsb_common.geometry import points_in_polygon
 from rsb_msgs.msg import SimEvent
 from rsb_msgs.srv import InjectFault
 from rsb_sim import faults, world_events
 from rsb_sim.dynamics import BarrelPlant
 from rsb_sim.faults import FaultError, FaultInjector
 from rsb_sim.radio import RadioLink
-from rsb_sim.world_events import WorldMonitor, points_in_polygon
+from rsb_sim.world_events import WorldMonitor
 
 from runhelpers import bag_messages, publish_until, start_run, wait_for_json
 
@@ -33,19 +34,17 @@ def test_world_monitor_reports_changes_only():
     m = WorldMonitor([1, 2, 3], SQUARE, radius=0.25)
     assert m.update([(1, 1, 0), (3, 1, 0), (5, 5, 0)]) == []
     ev = m.update([(1, 1, 0), (1.4, 1, 0), (5, 5, 0)])
-    assert [(k, ids) for k, ids, _ in ev] == [(world_events.CONTACT, [1, 2])] and "0.400 m" in ev[0][2]
+    assert [(k, ids) for k, ids, _ in ev] == [(SimEvent.CONTACT, [1, 2])] and "0.400 m" in ev[0][2]
     assert m.update([(1, 1, 0), (1.4, 1, 0), (5, 5, 0)]) == []          # still touching: no new event
     ev = m.update([(1, 1, 0), (3, 1, 0), (12, 5, 0)])
-    assert sorted(k for k, _, _ in ev) == [world_events.CONTACT_END, world_events.LEFT_WORK_AREA]
+    assert sorted(k for k, _, _ in ev) == [SimEvent.CONTACT_END, SimEvent.LEFT_WORK_AREA]
     ev = m.update([(1, 1, 0), (3, 1, 0), (5, 5, 0)])
-    assert [(k, ids) for k, ids, _ in ev] == [(world_events.ENTERED_WORK_AREA, [3])]
+    assert [(k, ids) for k, ids, _ in ev] == [(SimEvent.ENTERED_WORK_AREA, [3])]
     assert m.contacts == 1
 
 
 def test_event_kinds_match_the_message():
-    assert (world_events.CONTACT, world_events.CONTACT_END, world_events.LEFT_WORK_AREA,
-            world_events.ENTERED_WORK_AREA) == (SimEvent.CONTACT, SimEvent.CONTACT_END, SimEvent.LEFT_WORK_AREA,
-                                                SimEvent.ENTERED_WORK_AREA)
+    assert not [n for n in vars(world_events) if n in ("CONTACT", "CONTACT_END", "LEFT_WORK_AREA", "ENTERED_WORK_AREA")]
     for name in ("MOTOR_POWER_CUT", "WHEEL_FREEZE", "SLIP_BURST", "DISPLACE", "DROP_COMMANDS", "DELAY_COMMANDS",
                  "CLEAR"):
         assert getattr(faults, name) == getattr(InjectFault.Request, name)

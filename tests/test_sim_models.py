@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from rsb_common.raycast import box_segments, ray_circle, ray_segment
+from rsb_msgs.msg import BarrelCommand
 from rsb_sim import root_locus
 from rsb_sim.dynamics import BarrelPlant, OdometryErrors, PlantParams, h_bridge_current
-from rsb_sim.laser import LaserParams, box_segments, ray_circle, ray_segment, scan
+from rsb_sim.laser import LaserParams, scan
 
 EXACT = LaserParams(resolution_deg=0.5, quantization=0.0, noise_std=0.0, max_range=32.0)
 
@@ -70,8 +72,8 @@ def test_quantization_and_seeded_noise_are_deterministic():
 
 
 def test_scenario_world_features_appear_in_the_scan():
+    from rsb_common.raycast import world_geometry
     from rsb_common.scenario import load_scenario
-    from rsb_sim.laser import world_geometry
     sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "lane_closure_field_test.yaml")
     circles, segments = world_geometry(sc.world.features)
     kinds = {f.kind for f in sc.world.features}
@@ -286,7 +288,7 @@ def test_sim_yaml_matches_the_plant_defaults():
     cfg = yaml.safe_load((Path(__file__).resolve().parents[1] / "src/rsb_sim/config/sim.yaml").read_text())
     params = cfg["sim_node"]["ros__parameters"]
     defaults = param_defaults()
-    from rsb_sim.repeat_experiment import CALIBRATED
+    from rsb_experiments.repeat_experiment import CALIBRATED
     calibrated = {f"plant.{name}" for where, name, *_ in CALIBRATED if where == "plant"}
     assert {f"plant.{k}": v for k, v in params["plant"].items() if f"plant.{k}" not in calibrated} == {
         k: v for k, v in defaults.items() if k.startswith("plant.") and k not in calibrated}
@@ -301,7 +303,7 @@ def test_calibrated_odometry_reproduces_the_thesis_external_errors():
     seeds, near the chord's 45 deg: the creep along the path dominates; README, "Measured figures".)"""
     import warnings
 
-    from rsb_sim.repeat_experiment import error_stats, run_repeats
+    from rsb_experiments.repeat_experiment import error_stats, run_repeats
     from rsbtools.experiments import configured_controller, configured_plant
     plant, errors = configured_plant(seed=3)
     with warnings.catch_warnings():
@@ -329,13 +331,13 @@ def test_sampled_pid_loop_literal_form_is_unstable_per_cycle_form_is_not():
 def test_backlash_limit_cycle_of_the_literal_pid(form, chatters):
     """With 0.04 rad of backlash, the literal PID bangs the H-bridge between -15 and 15 at rest after the move;
     the per-cycle PID comes to rest."""
-    from rsb_barrel.command_check import MODE_MOVE, command_record
+    from rsb_barrel.command_check import command_record
     from rsb_barrel.local_controller import ControllerConfig, LocalController
-    from rsb_sim.harness import Harness
+    from rsb_experiments.harness import Harness
     ctl = LocalController(ControllerConfig(barrel_id=1, pid_form=form))
     h = Harness([(0.0, 0.0, 0.0)], [ctl], PlantParams(backlash_left=0.04, backlash_right=0.04))
     h.run(0.1)
-    assert ctl.on_command(h.t, command_record(1, 1, MODE_MOVE, (0, 0, 0), (1.0, 1.0, 0.0), 5.0)).accepted
+    assert ctl.on_command(h.t, command_record(1, 1, BarrelCommand.MODE_MOVE, (0, 0, 0), (1.0, 1.0, 0.0), 5.0)).accepted
     h.run(6.5)
     cmds = []
     h.run(1.0, each_period=lambda hh: cmds.append(hh.plant.command[0].copy()))

@@ -6,27 +6,23 @@ import math
 import numpy as np
 import pytest
 
-from rsb_barrel import local_controller as lc
-from rsb_barrel.command_check import MODE_MOVE, MODE_TURN_IN_PLACE, REJECT_OUT_OF_RANGE, command_record
+from rsb_barrel.command_check import command_record
 from rsb_barrel.dead_reckoning import DeadReckoning
 from rsb_barrel.local_controller import ControllerConfig, LocalController
-from rsb_barrel.trajectory import (
+from rsb_barrel.trajectory import cubic_time_law, thesis_waypoints, waypoints, wheel_setpoints
+from rsb_common.geometry import to_map_frame, to_robot_frame
+from rsb_common.paths import (
     Arc,
     Cubic,
     Parabola,
     SingularPath,
     TargetAtStart,
     UnreachableHeading,
-    cubic_time_law,
     parabola_length,
-    plan_path,
-    thesis_waypoints,
-    to_map,
-    to_robot_frame,
-    waypoints,
-    wheel_setpoints,
+    plan_local_path,
 )
-from rsb_sim.harness import Harness
+from rsb_experiments.harness import Harness
+from rsb_msgs.msg import BarrelCommand, BarrelStatus
 
 
 @pytest.mark.parametrize("target", [(1.0, 1.0), (1.5, -0.4), (-1.0, 0.8), (-0.7, -1.2), (2.0, 0.0)])
@@ -61,12 +57,12 @@ def test_thesis_iteration_error_below_0_7_percent():
 
 
 def test_singular_target_abeam():
-    """No parabola (or cubic) abeam (thesis 4.3.2); plan_path takes the arc there instead."""
+    """No parabola (or cubic) abeam (thesis 4.3.2); plan_local_path takes the arc there instead."""
     with pytest.raises(SingularPath, match="abeam"):
         Parabola.to(0.01, 1.0)
     with pytest.raises(SingularPath, match="abeam"):
         Cubic.to(0.01, 1.0, 0.5)
-    assert isinstance(plan_path(0.01, 1.0), Arc)
+    assert isinstance(plan_local_path(0.01, 1.0), Arc)
 
 
 def test_wheel_setpoints_reproduce_the_path_by_dead_reckoning():
@@ -77,7 +73,7 @@ def test_wheel_setpoints_reproduce_the_path_by_dead_reckoning():
     sp = wheel_setpoints(p, s, 0.1, 0.4)
     dr = DeadReckoning(0.1, 0.4, start)
     dr.update(0.0, 0.0)
-    for (left, right), want in zip(sp, to_map(start, w), strict=False):
+    for (left, right), want in zip(sp, to_map_frame(start, w), strict=False):
         dr.update(left, right)
         assert (dr.x, dr.y) == pytest.approx(want[:2], abs=2e-4)
     assert (dr.x, dr.y) == pytest.approx((3.0, 0.5), abs=1e-4)
@@ -143,7 +139,7 @@ def test_cubic_rejects_headings_it_cannot_meet(target, heading_deg, shown):
         Cubic.to(*target, math.radians(heading_deg))
     assert f"({target[0]:.3f}, {target[1]:.3f})" in str(exc.value) and isinstance(exc.value, ValueError)
     with pytest.raises(UnreachableHeading):
-        plan_path(*target, math.radians(heading_deg))
+        plan_local_path(*target, math.radians(heading_deg))
 
 
 ARC_TARGETS = [(0.0, 1.0), (0.0, -1.0), (0.0, 0.3), (0.03, 0.8), (-0.03, 0.8), (0.03, -0.5), (-0.03, -0.5)]
@@ -190,18 +186,18 @@ def test_arc_near_abeam_tends_to_the_semicircle():
 
 
 def test_plan_path_chooses_parabola_cubic_or_arc():
-    assert isinstance(plan_path(1.0, 1.0), Parabola)
-    assert isinstance(plan_path(1.0, 1.0, 0.3), Cubic)
-    back = plan_path(-1.0, 0.5)
+    assert isinstance(plan_local_path(1.0, 1.0), Parabola)
+    assert isinstance(plan_local_path(1.0, 1.0, 0.3), Cubic)
+    back = plan_local_path(-1.0, 0.5)
     assert isinstance(back, Parabola) and back.direction == -1.0
-    back = plan_path(-1.0, 0.5, -0.2)
+    back = plan_local_path(-1.0, 0.5, -0.2)
     assert isinstance(back, Cubic) and back.direction == -1.0
     for target in [(0.0, 1.0), (0.0, -1.0), (0.03, 0.8), (-0.049, -1.0), (0.04, 0.0)]:
-        assert isinstance(plan_path(*target), Arc), target
-    assert isinstance(plan_path(0.05, 1.0), Parabola)                    # the tolerance boundary
-    assert isinstance(plan_path(0.03, 0.8, singular_tolerance=0.02), Parabola)
-    assert plan_path(1.0, 1.0) == Parabola.to(1.0, 1.0)
-    assert plan_path(1.0, 1.0, 0.3) == Cubic.to(1.0, 1.0, 0.3)
+        assert isinstance(plan_local_path(*target), Arc), target
+    assert isinstance(plan_local_path(0.05, 1.0), Parabola)                    # the tolerance boundary
+    assert isinstance(plan_local_path(0.03, 0.8, singular_tolerance=0.02), Parabola)
+    assert plan_local_path(1.0, 1.0) == Parabola.to(1.0, 1.0)
+    assert plan_local_path(1.0, 1.0, 0.3) == Cubic.to(1.0, 1.0, 0.3)
 
 
 @pytest.mark.parametrize("args,exc,text", [
@@ -215,7 +211,7 @@ def test_plan_path_chooses_parabola_cubic_or_arc():
 ])
 def test_plan_path_errors_name_the_values(args, exc, text):
     with pytest.raises(exc, match=text):
-        plan_path(*args)
+        plan_local_path(*args)
     assert issubclass(exc, ValueError)
 
 
@@ -238,14 +234,14 @@ def _ahead(start, rx, ry):
 def test_cubic_and_arc_wheel_setpoints_reproduce_the_path_by_dead_reckoning(start, r_target, rpsi_f, kind):
     """Dead reckoning (eq. 4-13 ... 4-15) of the planned wheel angles lands on every waypoint, backwards too."""
     target = _ahead(start, *r_target)
-    p = plan_path(*to_robot_frame(start, target), rpsi_f)
+    p = plan_local_path(*to_robot_frame(start, target), rpsi_f)
     assert isinstance(p, kind) and p.direction == (-1.0 if r_target[0] < 0 else 1.0)
     w, s = waypoints(p, 5.0, 0.01)
     sp = wheel_setpoints(p, s, 0.1, 0.4)
     dr = DeadReckoning(0.1, 0.4, start)
     dr.update(0.0, 0.0)
     tol = 1e-9 if kind is Arc else 2e-4          # an arc is exactly what dead reckoning integrates
-    for (left, right), want in zip(sp, to_map(start, w), strict=True):
+    for (left, right), want in zip(sp, to_map_frame(start, w), strict=True):
         dr.update(left, right)
         assert (dr.x, dr.y) == pytest.approx(want[:2], abs=tol)
         assert math.remainder(dr.yaw - want[2], math.tau) == pytest.approx(0.0, abs=tol)
@@ -267,11 +263,11 @@ def _move(mode, waypoint, duration=5.0, scheme="revised", use_waypoint_yaw=False
 # scheme has no pose feedback, so how the wheels lag on the way shows in the end point (thesis 4.3.4).
 @pytest.mark.parametrize("scheme, bound", [("revised", 0.03), ("original", 0.02), ("tracking", 0.01)])
 def test_move_reaches_the_target_on_the_ideal_plant(scheme, bound):
-    h, v = _move(MODE_MOVE, (1.0, 1.0, 0.0), scheme=scheme)
-    assert v.accepted and h.controllers[0].state == lc.STATE_MOVING
+    h, v = _move(BarrelCommand.MODE_MOVE, (1.0, 1.0, 0.0), scheme=scheme)
+    assert v.accepted and h.controllers[0].state == BarrelStatus.STATE_MOVING
     h.run(6.0)
     ctl = h.controllers[0]
-    assert ctl.state == lc.STATE_HOLDING
+    assert ctl.state == BarrelStatus.STATE_HOLDING
     assert math.hypot(h.plant.pose[0, 0] - 1, h.plant.pose[0, 1] - 1) < bound
     assert math.hypot(ctl.odom.x - 1, ctl.odom.y - 1) < bound
     if scheme != "original":        # the original regulates a point; its heading is free (thesis 5.2.1)
@@ -288,7 +284,7 @@ def test_schemes_differ_only_in_execution():
         ctl = LocalController(ControllerConfig(barrel_id=1, scheme=scheme))
         h = Harness([(0.0, 0.0, 0.0)], [ctl], errors=OdometryErrors(radius_scale=-0.05))
         h.run(0.1)
-        assert ctl.on_command(h.t, command_record(1, 1, MODE_MOVE, (0, 0, 0), (1.0, 1.0, 0.0), 5.0)).accepted
+        assert ctl.on_command(h.t, command_record(1, 1, BarrelCommand.MODE_MOVE, (0, 0, 0), (1.0, 1.0, 0.0), 5.0)).accepted
         h.run(6.0)
         out[scheme] = (math.hypot(ctl.odom.x - 1, ctl.odom.y - 1), math.hypot(*(h.plant.pose[0, :2] - 1)))
     assert out["tracking"][0] < 0.01 < out["revised"][0]
@@ -299,14 +295,14 @@ def test_schemes_differ_only_in_execution():
 @pytest.mark.parametrize("target", [(1.0, -1.0), (-1.0, 0.8), (-0.8, -1.0), (0.0, 1.0), (0.03, -1.0)])
 def test_every_quadrant_and_abeam_on_the_ideal_plant(scheme, target):
     """Targets to either side, behind, and abeam (the arc path, 1.6 m of travel and a half turn: 8 s) are reached."""
-    h, v = _move(MODE_MOVE, (*target, 0.0), duration=8.0, scheme=scheme)
+    h, v = _move(BarrelCommand.MODE_MOVE, (*target, 0.0), duration=8.0, scheme=scheme)
     assert v.accepted, v.detail
     h.run(9.0)
     assert math.hypot(*(h.plant.pose[0, :2] - target)) < 0.05
 
 
 def test_order3_move_reaches_the_final_heading():
-    h, v = _move(MODE_MOVE, (1.5, 0.5, math.radians(-30)), use_waypoint_yaw=True)
+    h, v = _move(BarrelCommand.MODE_MOVE, (1.5, 0.5, math.radians(-30)), use_waypoint_yaw=True)
     assert v.accepted, v.detail
     h.run(6.0)
     assert math.hypot(*(h.plant.pose[0, :2] - (1.5, 0.5))) < 0.05
@@ -314,7 +310,7 @@ def test_order3_move_reaches_the_final_heading():
 
 
 def test_turn_in_place():
-    h, v = _move(MODE_TURN_IN_PLACE, (0.0, 0.0, math.pi / 2), duration=3.0)
+    h, v = _move(BarrelCommand.MODE_TURN_IN_PLACE, (0.0, 0.0, math.pi / 2), duration=3.0)
     assert v.accepted
     h.run(4.0)
     assert h.plant.pose[0, :2] == pytest.approx((0.0, 0.0), abs=0.01)
@@ -325,18 +321,18 @@ def test_turn_in_place():
                                                        ((1.0, 0.0, math.radians(100)), True, "heading"),
                                                        ((0.0005, 0.0, 0.0), False, "1 mm")])
 def test_move_without_a_path_is_rejected_without_moving(waypoint, yaw_given, text):
-    h, v = _move(MODE_MOVE, waypoint, use_waypoint_yaw=yaw_given)
-    assert not v.accepted and v.reason == REJECT_OUT_OF_RANGE and text in v.detail, v.detail
+    h, v = _move(BarrelCommand.MODE_MOVE, waypoint, use_waypoint_yaw=yaw_given)
+    assert not v.accepted and v.reason == BarrelStatus.REJECT_OUT_OF_RANGE and text in v.detail, v.detail
     h.run(2.0)
     assert h.plant.pose[0].tolist() == [0.0, 0.0, 0.0]
-    assert h.controllers[0].state == lc.STATE_IDLE
+    assert h.controllers[0].state == BarrelStatus.STATE_IDLE
 
 
 def test_error_statistics_of_known_samples():
     """error_stats recovers a known correlation, major axis and Gamma shape (the thesis's 6.2.2 figures)."""
     from scipy import stats
 
-    from rsb_sim.repeat_experiment import TARGET, error_stats
+    from rsb_experiments.repeat_experiment import TARGET, error_stats
     rng = np.random.default_rng(0)
     n = 20000
     angle = math.radians(54.0)

@@ -27,8 +27,9 @@ def scene_poses(n: int) -> np.ndarray:
 
 def run_ours(n: int, sim_seconds: float, scan_rate: float | None = None) -> dict:
     """Our scene for sim_seconds; scan_rate None is the LMS200's 37.5 Hz (1000 scans every step, as ir-sim)."""
+    from rsb_common.raycast import polyline_segments
     from rsb_sim.dynamics import BarrelPlant
-    from rsb_sim.laser import SCAN_RATE_HZ, LaserParams, polyline_segments, scan
+    from rsb_sim.laser import SCAN_RATE_HZ, LaserParams, scan
 
     plant = BarrelPlant(scene_poses(n))
     laser = LaserParams(resolution_deg=0.5)

@@ -54,8 +54,9 @@ def _scan_args(laser):
 
 
 def bench_speed(n: int, scans: int = 200, seed: int = 1) -> dict:
+    from rsb_common.raycast import polyline_segments
     from rsb_lead.localization import Localizer, associate, filter_scan, fit_barrels, segment_scan
-    from rsb_sim.laser import LaserParams, polyline_segments, scan
+    from rsb_sim.laser import LaserParams, scan
 
     rng = np.random.default_rng(seed)
     laser = LaserParams(resolution_deg=0.5)
@@ -101,8 +102,9 @@ def bench_speed(n: int, scans: int = 200, seed: int = 1) -> dict:
 
 def field_scene(scenario_path: Path | None = None):
     """(laser pose, LaserParams, world circles, world segments, barrel radius) of the field-test scenario."""
+    from rsb_common.raycast import world_geometry
     from rsb_common.scenario import load_scenario
-    from rsb_sim.laser import LaserParams, world_geometry
+    from rsb_sim.laser import LaserParams
 
     sc = load_scenario(scenario_path or REPO / "scenarios" / "lane_closure_field_test.yaml")
     circles, segments = world_geometry(sc.world.features)

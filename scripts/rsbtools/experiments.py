@@ -52,7 +52,7 @@ def _schemes(args):
 def _law(args, scheme: str) -> int:
     """The time law of a scheme's runs: --time-law, else the scheme's own (repeat_experiment.SCHEME_LAW)."""
     from rsb_common import time_law
-    from rsb_sim.repeat_experiment import SCHEME_LAW
+    from rsb_experiments.repeat_experiment import SCHEME_LAW
     if args.time_law is None:
         return SCHEME_LAW[scheme]
     try:
@@ -63,7 +63,7 @@ def _law(args, scheme: str) -> int:
 
 def response(args) -> int:
     """Chapter 6.2.1: one move of (1 m, 1 m) in 5 s; Fig. 6-1 and 6-2 as PNG, figures as JSON."""
-    from rsb_sim.dynamic_response import run_response
+    from rsb_experiments.dynamic_response import run_response
 
     from . import figures
     schemes = _schemes(args)
@@ -101,7 +101,7 @@ def repeat(args) -> int:
     import numpy as np
     from tqdm import tqdm
 
-    from rsb_sim import repeat_experiment as rx
+    from rsb_experiments import repeat_experiment as rx
 
     from . import figures
     if args.runs < 2:
@@ -221,7 +221,7 @@ def _stats_table(stats: dict, thesis: dict) -> list[str]:
 
 def odometry(args) -> int:
     """Calibrate backlash and the odometry error sources against the thesis's 100 repeated moves (6.2.2)."""
-    from rsb_sim import repeat_experiment as rx
+    from rsb_experiments import repeat_experiment as rx
 
     plant, errors = configured_plant()
     print("Calibrating backlash and odometry error sources against the thesis's 100 repeats of (1 m, 1 m) in 5 s "

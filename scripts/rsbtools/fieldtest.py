@@ -71,7 +71,7 @@ def main_campaign(args) -> int:
     from tqdm import tqdm
 
     from rsb_common.scenario import load_scenario
-    from rsb_lead.field_test import run_field_test
+    from rsb_experiments.field_test import run_field_test
     from rsb_lead.placement import random_shoulder
 
     from .experiments import configured_controller, configured_plant

@@ -13,7 +13,7 @@ SCENARIOS = REPO / "scenarios"
 DEFAULT_SCENARIO = SCENARIOS / "default.yaml"
 FIELD_TEST_SCENARIO = SCENARIOS / "lane_closure_field_test.yaml"
 MSG_PACKAGE = SRC / "rsb_msgs"
-PYTHON_PACKAGES = ("rsb_common", "rsb_sim", "rsb_barrel", "rsb_lead")
+PYTHON_PACKAGES = ("rsb_common", "rsb_sim", "rsb_barrel", "rsb_lead", "rsb_experiments")
 
 
 def in_venv() -> bool:

@@ -11,12 +11,9 @@ from types import SimpleNamespace
 
 from rsb_common import time_law
 from rsb_common.integrity import command_intact, seal_command
+from rsb_msgs.msg import BarrelCommand, BarrelStatus
 
-# rsb_msgs/BarrelStatus REJECT_* and rsb_msgs/BarrelCommand MODE_* (kept equal by a test).
-REJECT_NONE, REJECT_INTEGRITY, REJECT_WRONG_ID, REJECT_STALE_SEQ = 0, 1, 2, 3
-REJECT_DUPLICATE_SEQ, REJECT_NOT_FINITE, REJECT_OUT_OF_RANGE, REJECT_NOT_ENABLED = 4, 5, 6, 7
-MODE_STOP, MODE_HOLD, MODE_MOVE, MODE_TURN_IN_PLACE = 0, 1, 2, 3
-MODE_NAMES = {MODE_STOP: "STOP", MODE_HOLD: "HOLD", MODE_MOVE: "MOVE", MODE_TURN_IN_PLACE: "TURN_IN_PLACE"}
+MODE_NAMES = {BarrelCommand.MODE_STOP: "STOP", BarrelCommand.MODE_HOLD: "HOLD", BarrelCommand.MODE_MOVE: "MOVE", BarrelCommand.MODE_TURN_IN_PLACE: "TURN_IN_PLACE"}
 
 
 @dataclass(frozen=True)
@@ -30,7 +27,7 @@ class CommandLimits:
 @dataclass(frozen=True)
 class Verdict:
     accepted: bool
-    reason: int = REJECT_NONE
+    reason: int = BarrelStatus.REJECT_NONE
     detail: str = ""
 
 
@@ -42,44 +39,44 @@ def check_command(cmd, barrel_id: int, last_accepted_seq: int, motion_enabled: b
                   limits: CommandLimits = CommandLimits()) -> Verdict:
     """Verdict on one command, the checks in order: integrity, addressee, sequence, fields, enable."""
     if not command_intact(cmd):
-        return _reject(REJECT_INTEGRITY, f"crc32 mismatch on seq {cmd.seq}")
+        return _reject(BarrelStatus.REJECT_INTEGRITY, f"crc32 mismatch on seq {cmd.seq}")
     if cmd.barrel_id != barrel_id:
-        return _reject(REJECT_WRONG_ID, f"addressed to barrel {cmd.barrel_id}, this is barrel {barrel_id}")
+        return _reject(BarrelStatus.REJECT_WRONG_ID, f"addressed to barrel {cmd.barrel_id}, this is barrel {barrel_id}")
     if cmd.seq == last_accepted_seq:
-        return _reject(REJECT_DUPLICATE_SEQ, f"seq {cmd.seq} already accepted")
+        return _reject(BarrelStatus.REJECT_DUPLICATE_SEQ, f"seq {cmd.seq} already accepted")
     if cmd.seq < last_accepted_seq:
-        return _reject(REJECT_STALE_SEQ, f"seq {cmd.seq} older than last accepted {last_accepted_seq}")
+        return _reject(BarrelStatus.REJECT_STALE_SEQ, f"seq {cmd.seq} older than last accepted {last_accepted_seq}")
     fields = {"measured_pose.x": cmd.measured_pose.x, "measured_pose.y": cmd.measured_pose.y,
               "measured_pose.yaw": cmd.measured_pose.yaw, "waypoint.x": cmd.waypoint.x,
               "waypoint.y": cmd.waypoint.y, "waypoint.yaw": cmd.waypoint.yaw, "duration": cmd.duration}
     bad = [k for k, v in fields.items() if not math.isfinite(v)]
     if bad:
-        return _reject(REJECT_NOT_FINITE, f"not finite: {', '.join(bad)}")
+        return _reject(BarrelStatus.REJECT_NOT_FINITE, f"not finite: {', '.join(bad)}")
     if cmd.mode not in MODE_NAMES:
-        return _reject(REJECT_OUT_OF_RANGE, f"mode {cmd.mode} unknown")
+        return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"mode {cmd.mode} unknown")
     if cmd.time_law not in time_law.NAMES:
-        return _reject(REJECT_OUT_OF_RANGE, f"time_law {cmd.time_law} unknown (known: {time_law.known()})")
+        return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"time_law {cmd.time_law} unknown (known: {time_law.known()})")
     if cmd.mode not in limits.supported_modes:
-        return _reject(REJECT_OUT_OF_RANGE, f"mode {MODE_NAMES[cmd.mode]} not supported by this controller")
+        return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"mode {MODE_NAMES[cmd.mode]} not supported by this controller")
     far = [k for k in ("measured_pose.x", "measured_pose.y", "waypoint.x", "waypoint.y")
            if abs(fields[k]) > limits.max_coordinate]
     if far:
-        return _reject(REJECT_OUT_OF_RANGE, f"{', '.join(far)} beyond +-{limits.max_coordinate:g} m")
-    if cmd.mode in (MODE_MOVE, MODE_TURN_IN_PLACE):
+        return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"{', '.join(far)} beyond +-{limits.max_coordinate:g} m")
+    if cmd.mode in (BarrelCommand.MODE_MOVE, BarrelCommand.MODE_TURN_IN_PLACE):
         if not 0.0 < cmd.duration <= limits.max_duration:
-            return _reject(REJECT_OUT_OF_RANGE,
+            return _reject(BarrelStatus.REJECT_OUT_OF_RANGE,
                            f"duration {cmd.duration:g} s outside (0, {limits.max_duration:g}] s")
         if getattr(cmd, "relative", False):
             dist = math.hypot(cmd.waypoint.x, cmd.waypoint.y)          # in the barrel's own frame
         else:
             dist = math.hypot(cmd.waypoint.x - cmd.measured_pose.x, cmd.waypoint.y - cmd.measured_pose.y)
         if dist > limits.max_segment_distance:
-            return _reject(REJECT_OUT_OF_RANGE, f"waypoint {dist:.2f} m away, limit "
+            return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"waypoint {dist:.2f} m away, limit "
                                                 f"{limits.max_segment_distance:g} m")
         if not motion_enabled:
-            return _reject(REJECT_NOT_ENABLED, f"{MODE_NAMES[cmd.mode]} while run-enable is off")
+            return _reject(BarrelStatus.REJECT_NOT_ENABLED, f"{MODE_NAMES[cmd.mode]} while run-enable is off")
     elif cmd.duration < 0.0:
-        return _reject(REJECT_OUT_OF_RANGE, f"duration {cmd.duration:g} s is negative")
+        return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"duration {cmd.duration:g} s is negative")
     return Verdict(True)
 
 

@@ -10,26 +10,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .command_check import (
-    MODE_HOLD,
-    MODE_MOVE,
-    MODE_NAMES,
-    MODE_STOP,
-    MODE_TURN_IN_PLACE,
-    REJECT_OUT_OF_RANGE,
-    CommandLimits,
-    Verdict,
-    check_command,
-)
+from rsb_common.geometry import to_map_frame, to_robot_frame
+from rsb_common.paths import plan_local_path
+from rsb_msgs.msg import BarrelCommand, BarrelStatus
+
+from .command_check import MODE_NAMES, CommandLimits, Verdict, check_command
 from .dead_reckoning import DeadReckoning
 from .heartbeat import CAUSE_TIMEOUT, TRIPPED, HeartbeatWatchdog
 from .pid import WheelPID
 from .schemes import SCHEMES, OriginalSegment, RevisedSegment, TrackingGains, TrackingSegment
-from .trajectory import plan_path, time_law_s, to_map, to_robot_frame, waypoints, wheel_setpoints
+from .trajectory import time_law_s, waypoints, wheel_setpoints
 
 # rsb_msgs/BarrelStatus STATE_* and FAULT_* (a test keeps them equal).
-STATE_IDLE, STATE_HOLDING, STATE_MOVING, STATE_STOPPED, STATE_FAULT = 0, 1, 2, 3, 4
-FAULT_HEARTBEAT_LOST, FAULT_DISCREPANCY, FAULT_WHEEL_STATE_STALE, FAULT_RUN_DISABLED = 1, 2, 4, 8
 
 
 @dataclass(frozen=True)
@@ -87,7 +79,7 @@ class LocalController:
         self.hold_setpoint = None
         self.segment = None              # (start time, wheel-angle set points (k, 2)) of a MOVE / TURN
         self.armed_at = 0
-        self.state = STATE_IDLE
+        self.state = BarrelStatus.STATE_IDLE
         self.fault_flags = 0
         self.last_accepted_seq = 0
         self.last_rejected_seq = 0
@@ -118,7 +110,7 @@ class LocalController:
         else:
             measured = (cmd.measured_pose.x, cmd.measured_pose.y, cmd.measured_pose.yaw)
         plan = None
-        if verdict.accepted and cmd.mode in (MODE_MOVE, MODE_TURN_IN_PLACE):
+        if verdict.accepted and cmd.mode in (BarrelCommand.MODE_MOVE, BarrelCommand.MODE_TURN_IN_PLACE):
             plan, verdict = self._plan(cmd, measured)
         if not verdict.accepted:
             self.last_rejected_seq = cmd.seq
@@ -130,18 +122,18 @@ class LocalController:
             if self.pose_known:
                 gap = math.hypot(measured[0] - self.odom.x, measured[1] - self.odom.y)
                 if gap > self.cfg.discrepancy_threshold:
-                    self._fault(FAULT_DISCREPANCY, f"odometry and lead's measurement disagree by {gap:.2f} m "
+                    self._fault(BarrelStatus.FAULT_DISCREPANCY, f"odometry and lead's measurement disagree by {gap:.2f} m "
                                                    f"(threshold {self.cfg.discrepancy_threshold} m)")
             self.odom.reset(measured)
             self.pose_known = True
-        if self.state != STATE_FAULT:
-            if cmd.mode == MODE_STOP:
-                self.state, self.hold_setpoint, self.segment = STATE_STOPPED, None, None
-            elif cmd.mode == MODE_HOLD:
-                self.state, self.hold_setpoint, self.segment = STATE_HOLDING, self.wheels, None
+        if self.state != BarrelStatus.STATE_FAULT:
+            if cmd.mode == BarrelCommand.MODE_STOP:
+                self.state, self.hold_setpoint, self.segment = BarrelStatus.STATE_STOPPED, None, None
+            elif cmd.mode == BarrelCommand.MODE_HOLD:
+                self.state, self.hold_setpoint, self.segment = BarrelStatus.STATE_HOLDING, self.wheels, None
                 self.pid.reset()
             else:
-                self.state, self.segment = STATE_MOVING, (now, plan)
+                self.state, self.segment = BarrelStatus.STATE_MOVING, (now, plan)
                 self.pid.reset()
         self.log.append(("debug", f"accepted seq {cmd.seq} {MODE_NAMES[cmd.mode]}"))
         return verdict
@@ -150,24 +142,24 @@ class LocalController:
         """(segment, verdict): the local trajectory to the waypoint (4.3.2) and the scheme that executes it."""
         cfg = self.cfg
         if self.wheels is None:
-            return None, Verdict(False, REJECT_OUT_OF_RANGE, "no encoder reading yet: cannot plan wheel set points")
+            return None, Verdict(False, BarrelStatus.REJECT_OUT_OF_RANGE, "no encoder reading yet: cannot plan wheel set points")
         n = max(1, round(cmd.duration / cfg.control_period))
         t = np.arange(1, n + 1) * (cmd.duration / n)
-        if cmd.mode == MODE_TURN_IN_PLACE:
+        if cmd.mode == BarrelCommand.MODE_TURN_IN_PLACE:
             turn = math.atan2(math.sin(cmd.waypoint.yaw - measured[2]), math.cos(cmd.waypoint.yaw - measured[2]))
             arc = cfg.track_width / 2.0 * time_law_s(turn, cmd.duration, t, cmd.time_law) / cfg.wheel_radius
             return RevisedSegment(self.wheels, np.column_stack([-arc, arc])), Verdict(True)
         rel_yaw = cmd.waypoint.yaw - measured[2] if cmd.use_waypoint_yaw else None
         try:
-            path = plan_path(*to_robot_frame(measured, (cmd.waypoint.x, cmd.waypoint.y)),
+            path = plan_local_path(*to_robot_frame(measured, (cmd.waypoint.x, cmd.waypoint.y)),
                              None if rel_yaw is None else math.atan2(math.sin(rel_yaw), math.cos(rel_yaw)))
         except ValueError as exc:
-            return None, Verdict(False, REJECT_OUT_OF_RANGE, f"no local path: {exc}")
+            return None, Verdict(False, BarrelStatus.REJECT_OUT_OF_RANGE, f"no local path: {exc}")
         points, s = waypoints(path, cmd.duration, cmd.duration / n, cmd.time_law)
         increments = wheel_setpoints(path, s, cfg.wheel_radius, cfg.track_width)
         if cfg.scheme == "revised":
             return RevisedSegment(self.wheels, increments), Verdict(True)
-        plan_map = to_map(measured, points)
+        plan_map = to_map_frame(measured, points)
         if cfg.scheme == "original":
             return OriginalSegment(plan_map, cfg.wheel_radius, cfg.track_width), Verdict(True)
         return TrackingSegment(self.wheels, increments, plan_map, cfg.control_period, cfg.wheel_radius,
@@ -177,7 +169,7 @@ class LocalController:
         if not self.fault_flags & flag:
             self.log.append(("error", f"local fault: {why}; motors off"))
         self.fault_flags |= flag
-        self.state, self.hold_setpoint, self.segment = STATE_FAULT, None, None
+        self.state, self.hold_setpoint, self.segment = BarrelStatus.STATE_FAULT, None, None
 
     # -- control cycle ------------------------------------------------------------------------
     def step(self, now: float) -> tuple[int, int]:
@@ -187,30 +179,30 @@ class LocalController:
             # The lead re-armed the team (run-enable off, then on): local faults are cleared and
             # the barrel waits for a new command.
             self.armed_at = self.watchdog.arm_count
-            self.fault_flags &= ~FAULT_DISCREPANCY
-            if self.state in (STATE_FAULT, STATE_STOPPED):
-                self.state = STATE_IDLE
-        flags = self.fault_flags & FAULT_DISCREPANCY    # latched until re-armed
+            self.fault_flags &= ~BarrelStatus.FAULT_DISCREPANCY
+            if self.state in (BarrelStatus.STATE_FAULT, BarrelStatus.STATE_STOPPED):
+                self.state = BarrelStatus.STATE_IDLE
+        flags = self.fault_flags & BarrelStatus.FAULT_DISCREPANCY    # latched until re-armed
         if self.watchdog.state == TRIPPED:
-            flags |= FAULT_HEARTBEAT_LOST if self.watchdog.cause == CAUSE_TIMEOUT else FAULT_RUN_DISABLED
-        if not enabled and self.state in (STATE_HOLDING, STATE_MOVING):
-            self.state, self.hold_setpoint, self.segment = STATE_STOPPED, None, None
+            flags |= BarrelStatus.FAULT_HEARTBEAT_LOST if self.watchdog.cause == CAUSE_TIMEOUT else BarrelStatus.FAULT_RUN_DISABLED
+        if not enabled and self.state in (BarrelStatus.STATE_HOLDING, BarrelStatus.STATE_MOVING):
+            self.state, self.hold_setpoint, self.segment = BarrelStatus.STATE_STOPPED, None, None
         stale = self.wheels_time is None or now - self.wheels_time > self.cfg.wheel_state_timeout
         if stale and self.wheels_time is not None:
-            flags |= FAULT_WHEEL_STATE_STALE
+            flags |= BarrelStatus.FAULT_WHEEL_STATE_STALE
         self.fault_flags = flags
-        if self.state == STATE_HOLDING and self.hold_setpoint is None and self.wheels is not None:
+        if self.state == BarrelStatus.STATE_HOLDING and self.hold_setpoint is None and self.wheels is not None:
             self.hold_setpoint = self.wheels      # HOLD accepted before the first encoder reading
         setpoint, deadband = None, 0.0
-        if self.state in (STATE_MOVING, STATE_HOLDING) and self.segment is not None and self.wheels is not None:
+        if self.state in (BarrelStatus.STATE_MOVING, BarrelStatus.STATE_HOLDING) and self.segment is not None and self.wheels is not None:
             t0, segment = self.segment
             k = round((now - t0) / self.cfg.control_period)
             setpoint = segment.setpoint(k, self.odom.pose, self.wheels)
             if k >= segment.periods:      # segment done: the scheme holds its end (state HOLDING)
-                self.state = STATE_HOLDING
+                self.state = BarrelStatus.STATE_HOLDING
                 if isinstance(segment, TrackingSegment):
                     deadband = self.cfg.hold_deadband
-        elif self.state == STATE_HOLDING:
+        elif self.state == BarrelStatus.STATE_HOLDING:
             setpoint = self.hold_setpoint
         if enabled and not stale and setpoint is not None:
             left, right = self.pid.update(setpoint, self.wheels, deadband)

@@ -1,4 +1,4 @@
-"""Scenario file: load and validate the YAML contract shared by sim, lead and analysis (issue 2)."""
+"""Scenario file: load and validate the YAML contract shared by sim, lead and analysis."""
 from __future__ import annotations
 
 import functools
@@ -10,6 +10,8 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable, Iterator, Sequence
 
 import yaml
+
+from .geometry import point_in_polygon, wrap_angle
 
 __all__ = [
     "BarrelSpec",
@@ -23,7 +25,6 @@ __all__ = [
     "WorldFeature",
     "load_scenario",
     "load_scenario_dict",
-    "point_in_polygon",
     "polygon_is_simple",
 ]
 
@@ -83,7 +84,9 @@ class LaneClosure:
 
 @dataclass(frozen=True)
 class RobotParams:
-    radius: float = 0.25  # m
+    """The barrel robots' geometry and limits (the scenario's `robot` block)."""
+    radius: float = 0.25  # m, of the 50 cm drum: what the laser sees and what keeps them apart
+    track_width: float = 0.40  # m, D: wheel to wheel (thesis 4.2; not given there, chosen for the 0.5 m base)
     max_speed: float = 0.5  # m/s
     safety_distance: float = 0.8  # m, centre to centre
 
@@ -306,17 +309,18 @@ def _parse_laser(c: _Checker, value: Any) -> LaserSpec | None:
 
 
 def _parse_robot(c: _Checker, value: Any) -> RobotParams | None:
-    m = c.mapping(value, "robot", optional=("radius", "max_speed", "safety_distance"))
+    m = c.mapping(value, "robot", optional=("radius", "track_width", "max_speed", "safety_distance"))
     if m is None:
         return None
     defaults = RobotParams()
     radius = c.number(_field(m, "radius", defaults.radius), "robot.radius", gt=0)
+    track_width = c.number(_field(m, "track_width", defaults.track_width), "robot.track_width", gt=0)
     max_speed = c.number(_field(m, "max_speed", defaults.max_speed), "robot.max_speed", gt=0, le=MAX_ROBOT_SPEED)
     safety = c.number(_field(m, "safety_distance", defaults.safety_distance), "robot.safety_distance", gt=0)
     if radius is not None and safety is not None and safety <= 2 * radius:
         c.report("robot.safety_distance", f"must be > 2 * robot.radius = {2 * radius:g} m, got {safety:g}")
         safety = None
-    return RobotParams(radius=radius, max_speed=max_speed, safety_distance=safety)
+    return RobotParams(radius=radius, track_width=track_width, max_speed=max_speed, safety_distance=safety)
 
 
 def _parse_barrels(
@@ -559,12 +563,12 @@ class _Checker:
     @_skip_missing
     def angle(self, value: Any, path: str) -> float | None:
         yaw = self.number(value, path)
-        return None if yaw is None else _wrap_angle(yaw)
+        return None if yaw is None else wrap_angle(yaw)
 
     @_skip_missing
     def pose(self, value: Any, path: str) -> Pose | None:
         pose = self.vector(value, path, ("x", "y", "yaw"))
-        return None if pose is None else (pose[0], pose[1], _wrap_angle(pose[2]))
+        return None if pose is None else (pose[0], pose[1], wrap_angle(pose[2]))
 
     @_skip_missing
     def points(self, value: Any, path: str, min_len: int) -> tuple[Point, ...] | None:
@@ -610,12 +614,6 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
-def _wrap_angle(angle: float) -> float:
-    """Angle in (-pi, pi]."""
-    wrapped = math.remainder(angle, math.tau)
-    return math.pi if wrapped <= -math.pi else wrapped
-
-
 def _key_path(path: str, key: Any) -> str:
     return f"{path}.{key}" if path else str(key)
 
@@ -639,18 +637,6 @@ def _plain(value: Any) -> Any:
 
 
 # --------------------------------------------------------------------------- geometry
-
-
-def point_in_polygon(x: float, y: float, polygon: Sequence[Sequence[float]]) -> bool:
-    """True if (x, y) is strictly inside the polygon or on its boundary (even-odd rule)."""
-    points = [(float(px), float(py)) for px, py in polygon]
-    inside = False
-    for (x1, y1), (x2, y2) in zip(points, points[1:] + points[:1], strict=False):
-        if _on_segment((x, y), (x1, y1), (x2, y2)):
-            return True
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
 
 
 def polygon_is_simple(polygon: Sequence[Sequence[float]]) -> bool:

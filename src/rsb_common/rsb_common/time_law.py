@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-CUBIC, TRAPEZOID = 0, 1          # = rsb_msgs/BarrelCommand TIME_LAW_* (kept equal by a test)
+from rsb_msgs.msg import BarrelCommand
+
+CUBIC, TRAPEZOID = BarrelCommand.TIME_LAW_CUBIC, BarrelCommand.TIME_LAW_TRAPEZOID
 NAMES = {CUBIC: "cubic", TRAPEZOID: "trapezoid"}
 ACCEL_FRACTION = 0.1             # trapezoid: share of the segment time spent accelerating (and braking)
 

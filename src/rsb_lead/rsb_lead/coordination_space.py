@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsb_common import time_law
+from rsb_common.raycast import angular_extent
 
 from .global_paths import GlobalPath
 
@@ -83,11 +84,7 @@ def beam_span(cfg: PlannerConfig, xy, radius: float | None = None):
     when none is hit."""
     radius = cfg.radius if radius is None else radius
     lx, ly, lyaw = cfg.laser_pose
-    d = np.asarray(xy, dtype=float) - (lx, ly)
-    rng = np.hypot(d[..., 0], d[..., 1])
-    bearing = np.arctan2(d[..., 1], d[..., 0]) - lyaw
-    bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-    half = np.arcsin(np.clip(radius / np.maximum(rng, radius), 0.0, 1.0))
+    rng, bearing, half = angular_extent(lx, ly, lyaw, xy, radius)
     start = -np.pi / 2
     nbeams = int(round(np.pi / cfg.laser_resolution)) + 1
     lo = np.ceil((bearing - half - start) / cfg.laser_resolution - 1e-9).astype(int)

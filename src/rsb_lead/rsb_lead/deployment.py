@@ -23,15 +23,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rsb_barrel.command_check import MODE_HOLD, MODE_MOVE, MODE_TURN_IN_PLACE
-from rsb_barrel.local_controller import FAULT_DISCREPANCY, FAULT_WHEEL_STATE_STALE
 from rsb_common import time_law
+from rsb_common.geometry import inside_or_near
+from rsb_msgs.msg import BarrelCommand, BarrelStatus
 
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
-from .work_area import inside_or_near
 
 # Barrel faults that stop the whole team (BarrelStatus.FAULT_*, kept equal by a test).
-STOP_FAULTS = FAULT_DISCREPANCY | FAULT_WHEEL_STATE_STALE
+STOP_FAULTS = BarrelStatus.FAULT_DISCREPANCY | BarrelStatus.FAULT_WHEEL_STATE_STALE
 
 IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (
     "identify", "plan", "execute", "correct", "done", "failed", "stopped", "idle")
@@ -135,7 +134,8 @@ class Deployment:
     def on_scan(self, now: float, detections) -> None:
         """A scan's barrel detections (localization.Detection); fixes go to the barrels they associate with."""
         if self.work_area is not None:       # a barrel at the edge may fit just outside
-            detections = [d for d in detections if inside_or_near(d.x, d.y, self.work_area, 0.3)]
+            keep = inside_or_near([(d.x, d.y) for d in detections], self.work_area, 0.3)
+            detections = [d for d, k in zip(detections, keep, strict=True) if k]
         self._detections, self._scan_time = list(detections), now
         predictions = self._predictions(now)
         if not predictions:
@@ -187,7 +187,7 @@ class Deployment:
             if k is None:
                 return self._identified(now)
             self._nudge_end = now + cfg.nudge_duration + cfg.nudge_settle
-            return [Command(k, MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)]
+            return [Command(k, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)]
         if now < self._nudge_end or self._scan_time < self._nudge_end:
             return []
         k = self._ident.next_barrel()
@@ -221,7 +221,7 @@ class Deployment:
         cfg = self.cfg
         if self._return_end is None:
             self._return_end = now + cfg.nudge_duration + cfg.nudge_settle
-            return [Command(i, MODE_MOVE, (0.0, 0.0, 0.0), (-cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)
+            return [Command(i, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (-cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)
                     for i in self.ids]
         if now < self._return_end or self._scan_time < self._return_end:
             return []
@@ -290,12 +290,12 @@ class Deployment:
                 # arrive tangent to the global path (order-3 local path, eq. 4-7), so the next segment starts on
                 # it; if the turn asked is too sharp for a cubic, let the barrel take its parabola
                 turn = abs(math.remainder(yaw - measured[2], 2 * math.pi))
-                out.append(Command(i, MODE_MOVE, measured, (float(x), float(y), yaw), self.cfg.period,
+                out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (float(x), float(y), yaw), self.cfg.period,
                                    use_waypoint_yaw=self.cfg.tangent_waypoints and turn < math.radians(60)))
             elif seg[0] == "turn":
-                out.append(Command(i, MODE_TURN_IN_PLACE, measured, (*measured[:2], bp.path.heading), self.cfg.period))
+                out.append(Command(i, BarrelCommand.MODE_TURN_IN_PLACE, measured, (*measured[:2], bp.path.heading), self.cfg.period))
             else:
-                out.append(Command(i, MODE_HOLD, measured, measured, 0.0))
+                out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0))
         return out
 
     def _correct(self, now: float) -> list:
@@ -320,9 +320,9 @@ class Deployment:
             measured = self._measured(i)
             if errors[i] > self.cfg.final_tolerance:
                 tx, ty = self.plan.targets[i]
-                out.append(Command(i, MODE_MOVE, measured, (tx, ty, measured[2]), self.cfg.correction_duration))
+                out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (tx, ty, measured[2]), self.cfg.correction_duration))
             else:
-                out.append(Command(i, MODE_HOLD, measured, measured, 0.0))
+                out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0))
         self.log.append(("info", f"correction {self._corrections}: " + ", ".join(
             f"{i}: {e * 100:.1f} cm" for i, e in errors.items())))
         return out
@@ -330,7 +330,7 @@ class Deployment:
     # -- helpers ----------------------------------------------------------------------------
     def _hold(self, i: int) -> Command:
         m = self._measured(i)
-        return Command(i, MODE_HOLD, m, m, 0.0)
+        return Command(i, BarrelCommand.MODE_HOLD, m, m, 0.0)
 
     def _measured(self, i: int) -> tuple:
         """The latest fix with the heading estimate; a fix older than a scan or two is carried forward by the

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .work_area import distance_to_polyline
+from rsb_common.geometry import distance_to_polyline, points_in_polygon
 
 THESIS = {"max_deviation_m": 0.23, "max_final_error_m": 0.11}
 
@@ -21,8 +21,6 @@ def field_figures(times, true_xy: dict, paths: dict, targets: dict, t_exec: tupl
                   completion_time_s=None, lower_bound_s=None) -> dict:
     """times (T,), true_xy {id: (T, 2)}, paths {id: (m, 2) planned path points}, targets {id: (x, y)},
     t_exec (start, end) of the plan's execution."""
-    from rsb_common.scenario import point_in_polygon
-
     ids = sorted(true_xy)
     times = np.asarray(times, float)
     during = (times >= t_exec[0]) & (times <= t_exec[1])
@@ -41,7 +39,7 @@ def field_figures(times, true_xy: dict, paths: dict, targets: dict, t_exec: tupl
             collisions += int(np.count_nonzero(touch[1:] & ~touch[:-1]) + (1 if touch[0] else 0))
     violations = 0
     for n in range(len(ids)):
-        inside = np.array([point_in_polygon(x, y, work_area) for x, y in xy[:, n]])
+        inside = points_in_polygon(xy[:, n], work_area)
         violations += int(np.count_nonzero(~inside[1:] & inside[:-1]) + (0 if inside[0] else 1))
     return {"max_deviation_m": max(deviation.values(), default=0.0), "deviation_m": deviation,
             "max_final_error_m": max(final.values(), default=math.nan), "final_error_m": final,

@@ -10,9 +10,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import pdist, squareform
 
+from rsb_common.geometry import inside_or_near
 from rsb_common.scenario import LANE_SIDES, LaneClosure, Scenario
-
-from .work_area import inside_or_near
 
 __all__ = [
     "FOOT",
@@ -155,7 +154,7 @@ def _far_y(closure: LaneClosure) -> float:
 
 def _check_inside(closure: LaneClosure, scale: float, points: list[Point], work_area: Sequence[Sequence[float]]) -> None:
     area = [(float(x), float(y)) for x, y in work_area]
-    outside = [i for i, (x, y) in enumerate(points) if not _inside(x, y, area)]
+    outside = [int(i) for i in np.flatnonzero(~inside_or_near(points, area, _BOUNDARY_SLACK))] if points else []
     if not outside:
         return
     named = ", ".join(f"{i} {_show_point(points[i])}" for i in outside[:4])
@@ -171,10 +170,6 @@ def _check_inside(closure: LaneClosure, scale: float, points: list[Point], work_
         f"edge_y {closure.edge_y:g}); fix: a smaller scale (scale_to_fit), another start_x or edge_y, fewer barrels "
         f"or a larger work area"
     )
-
-
-def _inside(x: float, y: float, area: list[Point]) -> bool:
-    return inside_or_near(x, y, area, _BOUNDARY_SLACK)
 
 
 def _check_separation(

@@ -2,7 +2,7 @@
 
 ROS-free. The global parabola in the barrel's frame {L} (origin at its position, x along its
 heading) is the same curve as the barrel's own order-2 local path (eq. 4-6), so both use
-rsb_barrel.trajectory.Parabola. A path is rejected, as in the thesis, when it is singular
+rsb_common.paths.Parabola. A path is rejected, as in the thesis, when it is singular
 (X_f' ~ 0: the target abeam) or leaves the work-area polygon; the barrel then turns in place to
 the nearest heading, in steps, from which the parabola exists and stays inside (the straight
 line to the target is among the candidates). A parabola whose vertex curvature 2c exceeds 2/D
@@ -17,10 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rsb_barrel.trajectory import Parabola, SingularPath, to_robot_frame
-from rsb_common.scenario import point_in_polygon
-
-from .work_area import distance_to_boundary
+from rsb_common.geometry import distance_to_boundary, points_in_polygon, to_map_frame, to_robot_frame
+from rsb_common.paths import Parabola, SingularPath
+from rsb_common.scenario import RobotParams
 
 
 class NoPath(ValueError):
@@ -76,14 +75,13 @@ def _wheel_travel(s, yaw, track_width):
     return np.concatenate([[0.0], np.cumsum(np.diff(s) + np.abs(np.diff(yaw)) * track_width / 2.0)])
 
 
-def _build(barrel_id, start, target, heading, turn, table_step, track_width=0.4):
+def _build(barrel_id, start, target, heading, turn, table_step, track_width):
     rx, ry = to_robot_frame((start[0], start[1], heading), target)
     par = Parabola.to(rx, ry)                                   # raises SingularPath
     n = max(2, int(math.ceil(par.length / table_step)) + 1)
     s = np.linspace(0.0, par.length, n)
     local = np.array([par.pose_at(float(v)) for v in s])
-    c, sn = math.cos(heading), math.sin(heading)
-    xy = np.column_stack([start[0] + c * local[:, 0] - sn * local[:, 1], start[1] + sn * local[:, 0] + c * local[:, 1]])
+    xy = to_map_frame((start[0], start[1], heading), local[:, :2])
     yaw = heading + local[:, 2]
     return GlobalPath(barrel_id, tuple(start), tuple(target), heading, turn, par, s, xy, yaw,
                       _wheel_travel(s, yaw, track_width))
@@ -91,7 +89,7 @@ def _build(barrel_id, start, target, heading, turn, table_step, track_width=0.4)
 
 def _inside(path: GlobalPath, work_area, margin: float) -> bool:
     pts = path.table_xy[:: max(1, len(path.table_xy) // 200)]
-    if not all(point_in_polygon(x, y, work_area) for x, y in np.vstack([pts, path.table_xy[-1:]])):
+    if not points_in_polygon(np.vstack([pts, path.table_xy[-1:]]), work_area).all():
         return False
     if margin <= 0.0:
         return True
@@ -99,8 +97,9 @@ def _inside(path: GlobalPath, work_area, margin: float) -> bool:
     return bool(distance_to_boundary(pts, work_area).min() >= margin)
 
 
-def plan_path(barrel_id: int, start, target, work_area, margin: float = 0.0, singular_ratio: float = 0.05,
-              turn_step_deg: float = 5.0, table_step: float = 0.01, track_width: float = 0.4) -> GlobalPath:
+def plan_global_path(barrel_id: int, start, target, work_area, margin: float = 0.0, singular_ratio: float = 0.05,
+                     turn_step_deg: float = 5.0, table_step: float = 0.01,
+                     track_width: float = RobotParams.track_width) -> GlobalPath:
     """The thesis's parabola from `start` (x, y, yaw) to `target` (x, y); when it is singular (|X_f'| below
     singular_ratio of the distance) or leaves `work_area` (centre within `margin` of an edge), the smallest
     turn in place (in turn_step_deg steps, up to 180 deg) that gives a valid one."""

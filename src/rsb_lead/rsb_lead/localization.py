@@ -37,6 +37,9 @@ from typing import Mapping, NamedTuple, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from rsb_common.geometry import wrap_angle
+from rsb_common.raycast import angular_extent, ray_circle_ranges
+
 __all__ = [
     "BARREL_RADIUS",
     "DEFAULTS",
@@ -460,8 +463,8 @@ def fit_barrels(fs: FilteredScan, segments: Segments, params: DetectorParams = D
         bearing = np.arctan2(cy - ly, cx - lx)
         # angular offsets of the run's end beams from the fitted centre's direction (positive outward)
         sign = 1.0 if fs.angle_increment > 0 else -1.0
-        left = sign * _wrap(bearing - fs.angles[start[cand]])
-        right = sign * _wrap(fs.angles[stop[cand] - 1] - bearing)
+        left = sign * wrap_angle(bearing - fs.angles[start[cand]])
+        right = sign * wrap_angle(fs.angles[stop[cand] - 1] - bearing)
         too_wide = (lengths - 1) * inc > 2.0 * alpha + params.width_tol * inc
         slack = (2.0 + params.width_tol) * inc
         too_narrow = ((segments.free_left[cand] & (left < alpha - slack))
@@ -504,10 +507,6 @@ def fit_barrels(fs: FilteredScan, segments: Segments, params: DetectorParams = D
     rejected = [Rejected(float(guess_x[s]), float(guess_y[s]), int(n[s]), int(start[s]), str(reason[s]))
                 for s in np.flatnonzero(reason != "")]
     return detections, rejected
-
-
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 # --------------------------------------------------------------------------- 4. associate and visibility
@@ -592,15 +591,9 @@ def _as_points(xy) -> tuple[np.ndarray, tuple]:
 
 
 def _ray_hits(ox, oy, dx, dy, cx, cy, radius, min_range, max_range):
-    """Range along unit rays (dx, dy) from (ox, oy) to circles (cx, cy) as the simulator casts it; inf for a miss."""
-    ocx, ocy = cx - ox, cy - oy
-    tca = dx * ocx + dy * ocy
-    d2 = ocx * ocx + ocy * ocy - tca * tca
-    r2 = radius * radius
-    thc = np.sqrt(np.maximum(r2 - d2, 0.0))
-    t = np.where(tca - thc > 0.0, tca - thc, tca + thc)
-    hit = (d2 <= r2) & (t > 0.0)
-    return np.where(hit, t, np.inf), hit & (t >= min_range) & (t <= max_range)
+    """Range along unit rays (dx, dy) from (ox, oy) to circles (cx, cy) as the simulator casts it (inf for a miss), and the hits within [min_range, max_range]."""
+    t = ray_circle_ranges(ox, oy, dx, dy, cx, cy, radius)
+    return t, np.isfinite(t) & (t >= min_range) & (t <= max_range)
 
 
 def visible_beams(laser_pose, target_xy, others_xy=(), radius: float = BARREL_RADIUS,
@@ -634,10 +627,7 @@ def visible_beams(laser_pose, target_xy, others_xy=(), radius: float = BARREL_RA
         others = others.reshape(len(targets), -1, 2)
     n_beams = int(round(fov / resolution)) + 1
     angle_min = -fov / 2.0
-    rel = targets - (x0, y0)
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    bearing = _wrap(np.arctan2(rel[:, 1], rel[:, 0]) - yaw)
-    alpha = np.arcsin(np.minimum(1.0, radius / np.maximum(dist, 1e-12)))
+    dist, bearing, alpha = angular_extent(x0, y0, yaw, targets, radius)
     lo = np.floor((bearing - alpha - angle_min) / resolution).astype(int) - 1
     hi = np.ceil((bearing + alpha - angle_min) / resolution).astype(int) + 1
     lo, hi = np.clip(lo, 0, n_beams - 1), np.clip(hi, 0, n_beams - 1)
@@ -689,10 +679,8 @@ def scan_visibility(fs: FilteredScan, positions: Mapping[int, tuple[float, float
     x0, y0, yaw = fs.laser_pose
     n = fs.ranges.shape[0]
     inc = fs.angle_increment
-    rel = pts - (x0, y0)
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    alpha = np.arcsin(np.minimum(1.0, radius / np.maximum(dist, 1e-12)))
-    centre = (_wrap(np.arctan2(rel[:, 1], rel[:, 0]) - yaw) - fs.angle_min) / inc     # fractional beam index
+    dist, bearing, alpha = angular_extent(x0, y0, yaw, pts, radius)
+    centre = (bearing - fs.angle_min) / inc     # fractional beam index
     half = alpha / abs(inc)
     lo = np.clip(np.floor(centre - half).astype(int) - 1, 0, n - 1)
     width = int(np.max(np.ceil(2 * half), initial=0)) + 3
@@ -913,7 +901,7 @@ class HeadingEstimator:
             raise ValueError(f"fix must be finite, got {fix_xy!r}")
         yaw = None if odom_yaw is None or not math.isfinite(float(odom_yaw)) else float(odom_yaw)
         if self._last is not None and self.heading is not None and yaw is not None and self._last[2] is not None:
-            self.heading = float(_wrap(self.heading + _wrap(yaw - self._last[2])))
+            self.heading = float(wrap_angle(self.heading + wrap_angle(yaw - self._last[2])))
         self._last = self._anchor = (x, y, yaw)
         return self.heading
 
@@ -926,7 +914,7 @@ class HeadingEstimator:
         if self._last is not None:
             lx, ly, lyaw = self._last
             if self.heading is not None and yaw is not None and lyaw is not None:
-                self.heading = float(_wrap(self.heading + _wrap(yaw - lyaw)))
+                self.heading = float(wrap_angle(self.heading + wrap_angle(yaw - lyaw)))
                 self.variance += self.odom_drift_rad2_per_m * math.hypot(x - lx, y - ly)
         self._last = (x, y, yaw)
         if self._anchor is None:
@@ -938,13 +926,13 @@ class HeadingEstimator:
             return self.heading
         z = math.atan2(y - ay, x - ax) + (math.pi if reverse else 0.0)
         if yaw is not None and ayaw is not None:
-            z += 0.5 * float(_wrap(yaw - ayaw))
+            z += 0.5 * float(wrap_angle(yaw - ayaw))
         r = 2.0 * self.fix_sigma_m ** 2 / (s * s)
         if self.heading is None or yaw is None:
-            self.heading, self.variance = float(_wrap(z)), r
+            self.heading, self.variance = float(wrap_angle(z)), r
         else:
             w = self.variance / (self.variance + r) if math.isfinite(self.variance) else 1.0
-            self.heading = float(_wrap(self.heading + w * float(_wrap(z - self.heading))))
+            self.heading = float(wrap_angle(self.heading + w * float(wrap_angle(z - self.heading))))
             self.variance = (1.0 - w) * self.variance if math.isfinite(self.variance) else r
         self._anchor = (x, y, yaw)
         return self.heading

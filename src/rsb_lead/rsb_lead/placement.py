@@ -7,12 +7,12 @@ at least `min_beams` laser beams (thesis 3.4.4), since the lead must see a barre
 """
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
 
-from rsb_common.scenario import BarrelSpec, point_in_polygon
+from rsb_common.geometry import points_in_polygon, wrap_angle
+from rsb_common.scenario import BarrelSpec
 
 from .coordination_space import visible_beams
 from .planner import config_for
@@ -30,13 +30,13 @@ def random_shoulder(scenario, seed: int, x_range=(1.0, 10.0), y_range=(-4.6, -3.
         d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1]) + np.eye(len(ids)) * 1e9
         if d.min() < separation or np.hypot(*(xy - lead).T).min() < cfg.lead_clearance + 0.3:
             continue
-        if not all(point_in_polygon(x, y, scenario.world.work_area) for x, y in xy):
+        if not points_in_polygon(xy, scenario.world.work_area).all():
             continue
         if min(int(visible_beams(cfg, xy[k], [xy[m] for m in range(len(ids)) if m != k])) for k in range(len(ids))) \
                 < min_beams:
             continue
         yaw = rng.uniform(-max_yaw, max_yaw, len(ids))
-        barrels = tuple(BarrelSpec(i, (float(x), float(y), float(math.remainder(t, 2 * math.pi))))
+        barrels = tuple(BarrelSpec(i, (float(x), float(y), float(wrap_angle(float(t)))))
                         for i, (x, y), t in zip(ids, xy, yaw, strict=True))
         return replace(scenario, barrels=barrels, seed=seed)
     raise ValueError(f"no placement of {len(ids)} barrels found in {tries} draws (seed {seed})")

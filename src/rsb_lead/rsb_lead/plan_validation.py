@@ -1,10 +1,10 @@
-"""Plan validation, independent of the planner (issue 5 item 4; thesis 3.2.1 constraints): separation, work area, visibility of moving barrels, speed, at a fine time step.
+"""Plan validation, independent of the planner (thesis 3.2.1 constraints): separation, work area, visibility of moving barrels, speed, at a fine time step.
 
 ROS-free. It samples the plan's executed motion (Plan.sample, not the planner's own grids) every
 `dt` seconds and checks every sample: the centre distance of every pair against the safety
 distance, every barrel's centre inside the work-area polygon, the distance to the lead, every
 moving barrel keeping at least min_beams laser beams on it by exact ray casting against every
-barrel and the world features (the simulator's caster, not the planner's beam intervals), and
+barrel and the world features (rsb_common.raycast, not the planner's beam intervals), and
 speeds (path speed, and the wheel speed of a turn in place) against the maximum.
 """
 from __future__ import annotations
@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from rsb_common.scenario import point_in_polygon
+from rsb_common.geometry import points_in_polygon
+from rsb_common.raycast import beam_angles, cast, circle_hits, world_geometry
 
 
 class PlanInvalid(ValueError):
@@ -21,8 +22,6 @@ class PlanInvalid(ValueError):
 
 
 def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: bool = False) -> dict:
-    from rsb_sim.laser import cast, world_geometry
-
     cfg = plan.config
     samples = plan.sample(dt)
     ids = sorted(samples)
@@ -42,8 +41,8 @@ def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: boo
         problems.append(f"separation: barrels {worst[0]} and {worst[1]} come {min_sep:.3f} m apart at t = "
                         f"{worst[2]:.2f} s (safety distance {cfg.safety_distance} m)")
     # work area
-    outside = [(ids[n], float(t[k])) for n in range(len(ids)) for k in range(len(t))
-               if not point_in_polygon(xy[k, n, 0], xy[k, n, 1], work_area)]
+    inside = points_in_polygon(xy.transpose(1, 0, 2).reshape(-1, 2), work_area).reshape(len(ids), len(t))
+    outside = [(ids[n], float(t[k])) for n, k in zip(*np.nonzero(~inside), strict=True)]
     if outside:
         problems.append(f"work area: barrel {outside[0][0]} leaves it at t = {outside[0][1]:.2f} s "
                         f"({len(outside)} samples outside)")
@@ -68,8 +67,7 @@ def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: boo
         moving[1:] |= (dxy > 1e-4) | (dyaw > 1e-4)
         moving[:-1] |= (dxy > 1e-4) | (dyaw > 1e-4)
     lx, ly, lyaw = cfg.laser_pose
-    n_beams = int(round(math.pi / cfg.laser_resolution)) + 1
-    angles = lyaw - math.pi / 2 + cfg.laser_resolution * np.arange(n_beams)
+    angles = beam_angles(lyaw, cfg.laser_resolution)
     geo_circles, segments = world_geometry(features) if features else (np.zeros((0, 3)), np.zeros((0, 4)))
     hidden = []
     min_beams_seen = None
@@ -77,7 +75,7 @@ def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: boo
         circles = np.vstack([np.column_stack([xy[k], np.full(len(ids), cfg.radius)]), geo_circles])
         ranges = cast(lx, ly, angles, circles, segments)
         ranges[ranges > cfg.laser_max_range] = np.inf
-        hit = _which(lx, ly, angles, ranges, circles[: len(ids)])
+        hit = circle_hits(lx, ly, angles, ranges, circles[: len(ids)])
         for n in np.flatnonzero(moving[k]):
             beams = int((hit == n).sum())
             min_beams_seen = beams if min_beams_seen is None else min(min_beams_seen, beams)
@@ -95,13 +93,3 @@ def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: boo
         raise PlanInvalid("; ".join(problems))
     return report
 
-
-def _which(lx, ly, angles, ranges, circles):
-    """Index of the barrel each beam's return belongs to (-1: none or something else)."""
-    r = np.where(np.isfinite(ranges), ranges, 0.0)
-    px = lx + np.cos(angles) * r
-    py = ly + np.sin(angles) * r
-    d = np.hypot(px[:, None] - circles[None, :, 0], py[:, None] - circles[None, :, 1]) - circles[None, :, 2]
-    k = np.argmin(np.abs(d), axis=1) if len(circles) else np.full(len(angles), -1)
-    ok = np.isfinite(ranges) & (np.abs(d[np.arange(len(angles)), k]) < 1e-6) if len(circles) else np.zeros(len(angles), bool)
-    return np.where(ok, k, -1)

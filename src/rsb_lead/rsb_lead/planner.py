@@ -14,7 +14,7 @@ from rsb_common.scenario import Scenario
 
 from . import formation
 from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
-from .global_paths import NoPath, plan_path
+from .global_paths import NoPath, plan_global_path
 from .plan_validation import validate
 
 
@@ -58,7 +58,7 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
     for a, i in enumerate(ids):
         for b, p in enumerate(points):
             try:
-                path = plan_path(i, starts[i], p, scenario.world.work_area, track_width=cfg.track_width)
+                path = plan_global_path(i, starts[i], p, scenario.world.work_area, track_width=cfg.track_width)
             except NoPath:
                 continue
             # the time its outer wheel needs at the cubic law's mean speed (not rounded to periods: with
@@ -95,7 +95,7 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
         paths = {}
         for i in sorted(starts):
             target = targets.get(i, starts[i][:2])             # a barrel without a target stays
-            paths[i] = plan_path(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+            paths[i] = plan_global_path(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
         try:
             plan = plan_velocities(paths, cfg)
             break

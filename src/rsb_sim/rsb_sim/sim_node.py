@@ -30,6 +30,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rsb_common import topics
+from rsb_common.raycast import world_geometry
 from rsb_common.ros_adapter import (
     ParameterInvalid,
     declare_params,
@@ -44,7 +45,7 @@ from rsb_msgs.srv import InjectFault
 
 from .dynamics import H_BRIDGE_MAX, BarrelPlant, param_defaults, params_from_flat
 from .faults import FaultError, FaultInjector
-from .laser import SCAN_RATE_HZ, LaserParams, scan, world_geometry
+from .laser import SCAN_RATE_HZ, LaserParams, scan
 from .radio import RadioLink
 from .world_events import WorldMonitor
 

@@ -1,4 +1,4 @@
-"""Events of the simulated world (issue 3 item 5): barrel-barrel contact and barrels leaving the work area, reported on change.
+"""Events of the simulated world (rsb_msgs/SimEvent): barrel-barrel contact and barrels leaving the work area, reported on change.
 
 ROS-free and vectorized: all pairwise centre distances at once, and an even-odd ray-crossing
 test of every barrel centre against the work-area polygon.
@@ -7,20 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-CONTACT, CONTACT_END, LEFT_WORK_AREA, ENTERED_WORK_AREA = 1, 2, 3, 4   # rsb_msgs/SimEvent kinds
-
-
-def points_in_polygon(points, polygon) -> np.ndarray:
-    """(N,) bool: which points lie inside the polygon (even-odd rule; edge points may go either way)."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    poly = np.asarray(polygon, dtype=float).reshape(-1, 2)
-    x, y = pts[:, :1], pts[:, 1:]
-    x0, y0 = poly[:, 0], poly[:, 1]
-    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
-    straddles = (y0 > y) != (y1 > y)                                        # (N, E)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
-    return np.count_nonzero(straddles & (x < x_cross), axis=1) % 2 == 1
+from rsb_common.geometry import points_in_polygon
+from rsb_msgs.msg import SimEvent
 
 
 class WorldMonitor:
@@ -41,18 +29,18 @@ class WorldMonitor:
         events = []
         for i, j in zip(*np.nonzero(touching & ~self.touching), strict=False):
             self.contacts += 1
-            events.append((CONTACT, [self.ids[i], self.ids[j]],
+            events.append((SimEvent.CONTACT, [self.ids[i], self.ids[j]],
                            f"barrels {self.ids[i]} and {self.ids[j]} in contact: centres {d[i, j]:.3f} m apart "
                            f"(< {self.contact_distance:.2f} m)"))
         for i, j in zip(*np.nonzero(self.touching & ~touching), strict=False):
-            events.append((CONTACT_END, [self.ids[i], self.ids[j]],
+            events.append((SimEvent.CONTACT_END, [self.ids[i], self.ids[j]],
                            f"barrels {self.ids[i]} and {self.ids[j]} separated ({d[i, j]:.3f} m)"))
         self.touching = touching
         inside = points_in_polygon(xy, self.area)
         for k in np.nonzero(self.inside & ~inside)[0]:
-            events.append((LEFT_WORK_AREA, [self.ids[k]],
+            events.append((SimEvent.LEFT_WORK_AREA, [self.ids[k]],
                            f"barrel {self.ids[k]} left the work area at ({xy[k, 0]:.2f}, {xy[k, 1]:.2f})"))
         for k in np.nonzero(~self.inside & inside)[0]:
-            events.append((ENTERED_WORK_AREA, [self.ids[k]], f"barrel {self.ids[k]} is back in the work area"))
+            events.append((SimEvent.ENTERED_WORK_AREA, [self.ids[k]], f"barrel {self.ids[k]} is back in the work area"))
         self.inside = inside
         return events

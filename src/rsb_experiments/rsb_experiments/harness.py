@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .dynamics import BarrelPlant, OdometryErrors, PlantParams
+from rsb_sim.dynamics import BarrelPlant, OdometryErrors, PlantParams
 
 
 @dataclass

@@ -14,11 +14,12 @@ from dataclasses import replace
 import numpy as np
 from scipy import optimize, stats
 
-from rsb_barrel.command_check import MODE_MOVE, command_record
+from rsb_barrel.command_check import command_record
 from rsb_barrel.local_controller import ControllerConfig, LocalController
 from rsb_common import time_law
+from rsb_msgs.msg import BarrelCommand
+from rsb_sim.dynamics import OdometryErrors, PlantParams
 
-from .dynamics import OdometryErrors, PlantParams
 from .harness import Harness
 
 TARGET = (1.0, 1.0)          # in the start frame {R}: 1 m forward, 1 m left
@@ -47,7 +48,7 @@ def run_repeats(runs: int, errors: OdometryErrors, params: PlantParams = PlantPa
     h = Harness([(0.0, 0.0, 0.0)] * runs, [LocalController(c) for c in cfgs], params, errors)
     h.run(0.1)
     for ctl in h.controllers:
-        verdict = ctl.on_command(h.t, command_record(1, 1, MODE_MOVE, (0.0, 0.0, 0.0), (*TARGET, 0.0), DURATION,
+        verdict = ctl.on_command(h.t, command_record(1, 1, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (*TARGET, 0.0), DURATION,
                                                      law=law))
         if not verdict.accepted:
             raise RuntimeError(f"the move was rejected: {verdict.detail}")

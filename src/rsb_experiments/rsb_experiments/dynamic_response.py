@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from rsb_barrel.command_check import MODE_MOVE, command_record
+from rsb_barrel.command_check import command_record
 from rsb_barrel.local_controller import ControllerConfig, LocalController
-from rsb_barrel.trajectory import plan_path, waypoints, wheel_setpoints
+from rsb_barrel.trajectory import waypoints, wheel_setpoints
 from rsb_common import time_law
+from rsb_common.paths import plan_local_path
+from rsb_msgs.msg import BarrelCommand
+from rsb_sim.dynamics import OdometryErrors, PlantParams
 
-from .dynamics import OdometryErrors, PlantParams
 from .harness import Harness
 from .repeat_experiment import DURATION, SCHEME_LAW, SETTLE, TARGET
 
@@ -30,10 +32,10 @@ def run_response(errors: OdometryErrors, params: PlantParams = PlantParams(), cf
     h.run(start_delay)
     start_angles = h.plant.wheel_angle[0].copy()
     t0 = h.t
-    verdict = ctl.on_command(t0, command_record(1, 1, MODE_MOVE, (0.0, 0.0, 0.0), (*TARGET, 0.0), DURATION, law=law))
+    verdict = ctl.on_command(t0, command_record(1, 1, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (*TARGET, 0.0), DURATION, law=law))
     if not verdict.accepted:
         raise RuntimeError(f"the move was rejected: {verdict.detail}")
-    path = plan_path(*TARGET)
+    path = plan_local_path(*TARGET)
     points, s = waypoints(path, DURATION, cfg.control_period, law)
     desired = start_angles + wheel_setpoints(path, s, cfg.wheel_radius, cfg.track_width)
     rows = []

@@ -14,14 +14,15 @@ import numpy as np
 
 from rsb_barrel.command_check import command_record
 from rsb_barrel.local_controller import ControllerConfig, LocalController
+from rsb_common.raycast import world_geometry
+from rsb_lead.deployment import DONE, FAILED, STOPPED, DeployConfig, Deployment
+from rsb_lead.field_metrics import field_figures
+from rsb_lead.localization import DetectorParams, Localizer
+from rsb_lead.planner import config_for, plan_scenario, with_targets
 from rsb_sim.dynamics import OdometryErrors, PlantParams
-from rsb_sim.harness import Harness
-from rsb_sim.laser import LaserParams, scan, world_geometry
+from rsb_sim.laser import LaserParams, scan
 
-from .deployment import DONE, FAILED, STOPPED, DeployConfig, Deployment
-from .field_metrics import field_figures
-from .localization import DetectorParams, Localizer
-from .planner import config_for, plan_scenario, with_targets
+from .harness import Harness
 
 
 @dataclass
