@@ -3,11 +3,13 @@
 <package format="3">
   <name>rsb_common</name>
   <version>0.1.0</version>
-  <description>Shared, ROS-free building blocks of the barrel system: scenario files, topic table and QoS, message integrity.</description>
+  <description>Shared building blocks of the barrel system: scenario files, geometry, exact ray casting, path curves, time laws, topic table and QoS, message integrity, the ROS adapter. numba (python3-numba) speeds the ray caster when installed.</description>
   <maintainer email="rsb@example.invalid">RSB team</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rsb_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

@@ -10,17 +10,18 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rsb_msgs</exec_depend>
   <exec_depend>rsb_common</exec_depend>
-  <exec_depend>rsb_barrel</exec_depend>   <!-- the parabola (global and local paths are one curve) -->
-  <exec_depend>rsb_sim</exec_depend>      <!-- the exact ray caster of the independent plan validation -->
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

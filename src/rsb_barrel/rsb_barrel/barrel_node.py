@@ -22,6 +22,7 @@ from rsb_common.ros_adapter import (
     require_positive,
     run_node,
 )
+from rsb_common.scenario import RobotParams
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, WheelCommand, WheelState
 
 from .command_check import CommandLimits
@@ -62,7 +63,7 @@ class BarrelNode(Node):
             "barrel_id": 0, "control_period": 0.05, "kp": 20.0, "ki": 0.8, "kd": 5.0, "pid_form": "per_cycle",
             "scheme": "revised", "hold_deadband": 0.05, "tracking.k_x": 2.0, "tracking.k_y": 40.0, "tracking.k_psi": 6.0,
             "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 2.0, "odom_rate": 10.0,
-            "wheel_radius": 0.10, "track_width": 0.40, "max_segment_duration": 60.0,
+            "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
             "max_segment_distance": 3.0, "discrepancy_threshold": 0.5,
         }
         p = declare_params(self, defaults)

@@ -12,6 +12,7 @@ import numpy as np
 
 from rsb_common.geometry import to_map_frame, to_robot_frame
 from rsb_common.paths import plan_local_path
+from rsb_common.scenario import RobotParams
 from rsb_msgs.msg import BarrelCommand, BarrelStatus
 
 from .command_check import MODE_NAMES, CommandLimits, Verdict, check_command
@@ -35,7 +36,7 @@ class ControllerConfig:
     heartbeat_timeout: float = 0.5        # s
     wheel_state_timeout: float = 0.5      # s
     wheel_radius: float = 0.10            # m, the controller's model
-    track_width: float = 0.40             # m
+    track_width: float = RobotParams.track_width   # m, D
     discrepancy_threshold: float = 0.5    # m
     scheme: str = "revised"               # original (Fig. 4-7) | revised (Fig. 4-8) | tracking (Kanayama)
     tracking: TrackingGains = field(default_factory=TrackingGains)

@@ -34,6 +34,7 @@ import numpy as np
 
 from rsb_common import time_law
 from rsb_common.raycast import angular_extent
+from rsb_common.scenario import RobotParams
 
 from .global_paths import GlobalPath
 
@@ -47,8 +48,8 @@ class PlannerConfig:
     period: float = 5.0              # s, one segment per command period (thesis: 0.2 Hz)
     max_speed: float = 0.5           # m/s, peak speed of a barrel
     safety_distance: float = 0.8     # m, minimum centre distance
-    radius: float = 0.25             # m, barrel radius (for the laser's view)
-    track_width: float = 0.40        # m, of the barrels (turn in place: wheel speed = yaw rate D/2)
+    radius: float = RobotParams.radius            # m, barrel radius (for the laser's view)
+    track_width: float = RobotParams.track_width  # m, of the barrels (turn in place: wheel speed = yaw rate D/2)
     laser_pose: tuple = (0.0, 0.0, 0.0)
     laser_resolution: float = math.radians(0.5)
     laser_max_range: float = 32.0

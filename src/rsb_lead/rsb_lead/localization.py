@@ -1,7 +1,7 @@
 """Barrel localization from one LMS200 scan (thesis 2.2 and 3.4.4): filter, segment, fit, reject, associate, identify.
 
 ROS-free (numpy and scipy only). The lead's SICK LMS200 (thesis 2.2) scans 180 degrees in one
-plane; every barrel is a circle of known radius R (0.25 m) of which the scanner sees only the near
+plane; every barrel is a circle of known radius R (the scenario's robot.radius) of which the scanner sees only the near
 arc. Thesis 3.4.4: "the sensor has a finite angular resolution, and a certain number of beams
 should be projected to the barrel robot to find its global position" -- here that number is
 ``min_beams`` (default 3), and :func:`visible_beams` counts them analytically for the planner's
@@ -39,6 +39,7 @@ from scipy.optimize import linear_sum_assignment
 
 from rsb_common.geometry import wrap_angle
 from rsb_common.raycast import angular_extent, ray_circle_ranges
+from rsb_common.scenario import RobotParams
 
 __all__ = [
     "BARREL_RADIUS",
@@ -68,7 +69,7 @@ __all__ = [
     "visible_beams",
 ]
 
-BARREL_RADIUS = 0.25     # m, scenario robot.radius (50 cm drum)
+BARREL_RADIUS = RobotParams.radius     # m, the scenario's robot.radius by default
 # 1-sigma range error of the simulated LMS200: 5 mm statistical noise and the 10 mm quantization of
 # cm mode (uniform, 10 mm / sqrt(12) = 2.9 mm), added in quadrature: 5.8 mm.
 RANGE_SIGMA = math.hypot(0.005, 0.01 / math.sqrt(12.0))

@@ -28,7 +28,8 @@ class PlanResult:
 
 def config_for(scenario: Scenario, **override) -> PlannerConfig:
     base = PlannerConfig(max_speed=scenario.robot.max_speed, safety_distance=scenario.robot.safety_distance,
-                         radius=scenario.robot.radius, laser_pose=tuple(scenario.laser.pose),
+                         radius=scenario.robot.radius, track_width=scenario.robot.track_width,
+                         laser_pose=tuple(scenario.laser.pose),
                          laser_resolution=math.radians(scenario.laser.resolution_deg),
                          laser_max_range=scenario.laser.max_range)
     return replace(base, **override)

@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from rsb_common.scenario import RobotParams
+
 H_BRIDGE_MAX = 15  # LM18245 4-bit DAC plus direction: integer inputs -15..15
 
 
@@ -38,7 +40,7 @@ class PlantParams:
     """Physical parameters; defaults identified against the thesis root locus (scripts/rsb experiment rootlocus)."""
     mass: float = 11.0                # kg, robot with barrel (thesis 2.3.1: under 12 kg)
     wheel_radius: float = 0.10        # m (thesis 2.3.2: 20 cm wheels)
-    track_width: float = 0.40         # m, D; not given in the thesis, chosen for a 0.5 m base
+    track_width: float = RobotParams.track_width   # m, D; not given in the thesis, chosen for a 0.5 m base
     yaw_inertia: float = 0.3934       # kg m^2, J about the wheel axle centre (identified)
     viscous: float = 2.304            # N m s/rad, c at the wheel (identified)
     torque_constant: float = 1.215    # N m/A = V s/rad, beta at the wheel (identified with C_H fixed)
