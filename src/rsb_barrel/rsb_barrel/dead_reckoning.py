@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import math
 
+from rsb_common.geometry import wrap_angle
+
 
 def inverse_increments(dx: float, dy: float, wheel_radius: float, track_width: float) -> tuple[float, float]:
     """eq. 4-16: wheel-angle increments (dthL, dthR) in rad that move the robot by (dx, dy) in {R} along one constant-curvature arc."""
@@ -69,5 +71,5 @@ class DeadReckoning:
         heading = self.yaw + half
         self.x += chord * math.cos(heading)
         self.y += chord * math.sin(heading)
-        self.yaw = math.atan2(math.sin(self.yaw + dpsi), math.cos(self.yaw + dpsi))
+        self.yaw = wrap_angle(float(self.yaw + dpsi))
         return self.pose

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rsb_common.geometry import to_map_frame, to_robot_frame
+from rsb_common.geometry import to_map_frame, to_robot_frame, wrap_angle
 from rsb_common.paths import plan_local_path
 from rsb_common.scenario import RobotParams
 from rsb_msgs.msg import BarrelCommand, BarrelStatus
@@ -147,13 +147,13 @@ class LocalController:
         n = max(1, round(cmd.duration / cfg.control_period))
         t = np.arange(1, n + 1) * (cmd.duration / n)
         if cmd.mode == BarrelCommand.MODE_TURN_IN_PLACE:
-            turn = math.atan2(math.sin(cmd.waypoint.yaw - measured[2]), math.cos(cmd.waypoint.yaw - measured[2]))
+            turn = wrap_angle(float(cmd.waypoint.yaw - measured[2]))
             arc = cfg.track_width / 2.0 * time_law_s(turn, cmd.duration, t, cmd.time_law) / cfg.wheel_radius
             return RevisedSegment(self.wheels, np.column_stack([-arc, arc])), Verdict(True)
         rel_yaw = cmd.waypoint.yaw - measured[2] if cmd.use_waypoint_yaw else None
         try:
             path = plan_local_path(*to_robot_frame(measured, (cmd.waypoint.x, cmd.waypoint.y)),
-                             None if rel_yaw is None else math.atan2(math.sin(rel_yaw), math.cos(rel_yaw)))
+                                   None if rel_yaw is None else wrap_angle(float(rel_yaw)))
         except ValueError as exc:
             return None, Verdict(False, BarrelStatus.REJECT_OUT_OF_RANGE, f"no local path: {exc}")
         points, s = waypoints(path, cmd.duration, cmd.duration / n, cmd.time_law)

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rsb_common.geometry import to_robot_frame, wrap_angle
+
 from .dead_reckoning import inverse_increments
 
 SCHEMES = ("original", "revised", "tracking")
@@ -35,13 +37,6 @@ class TrackingGains:
     k_x: float = 2.0          # 1/s, along-track error
     k_y: float = 40.0         # 1/m^2, cross-track error
     k_psi: float = 6.0        # 1/m, heading error
-
-
-def _robot_frame(pose, x, y):
-    """eq. 5-4: the map-frame point (x, y) relative to pose (x, y, yaw), in the robot frame."""
-    dx, dy = x - pose[0], y - pose[1]
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return c * dx + s * dy, -s * dx + c * dy
 
 
 class RevisedSegment:
@@ -71,7 +66,7 @@ class OriginalSegment:
 
     def setpoint(self, k: int, pose, wheels):
         wx, wy = self.waypoints[min(max(k, 1), self.periods) - 1, :2]
-        d_left, d_right = inverse_increments(*_robot_frame(pose, wx, wy), self.r, self.D)
+        d_left, d_right = inverse_increments(*to_robot_frame(pose, (wx, wy)), self.r, self.D)
         return np.asarray(wheels, dtype=float) + (d_left, d_right)
 
 
@@ -96,8 +91,8 @@ class TrackingSegment(RevisedSegment):
         if k < 1:                          # the segment starts now: no error yet
             return super().setpoint(k, pose, wheels) + self.offset
         xr, yr, psir = self.ref[i]         # where the plan is now (waypoint k is due at t0 + k period)
-        e_x, e_y = _robot_frame(pose, xr, yr)
-        e_psi = math.atan2(math.sin(psir - pose[2]), math.cos(psir - pose[2]))
+        e_x, e_y = to_robot_frame(pose, (xr, yr))
+        e_psi = wrap_angle(float(psir - pose[2]))
         g = self.g
         dv = v_r * (math.cos(e_psi) - 1.0) + g.k_x * e_x
         dw = v_r * g.k_y * e_y + abs(v_r) * g.k_psi * math.sin(e_psi)     # |v_r|: driving backwards too

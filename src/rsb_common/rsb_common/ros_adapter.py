@@ -8,6 +8,7 @@ import signal
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .geometry import quaternion_from_yaw
 from .topics import QOS
 
 
@@ -57,19 +58,13 @@ def pose_to_msg(pose, msg):
     return msg
 
 
-def yaw_to_quaternion(yaw: float):
-    """(x, y, z, w) of a rotation about +z (REP-103)."""
-    import math
-    return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)
-
-
 def planar_to_pose(x: float, y: float, yaw: float):
     """geometry_msgs/Pose of a planar pose (z = 0, rotation about +z)."""
     from geometry_msgs.msg import Pose
     pose = Pose()
     pose.position.x, pose.position.y = float(x), float(y)
     o = pose.orientation
-    o.x, o.y, o.z, o.w = yaw_to_quaternion(float(yaw))
+    o.x, o.y, o.z, o.w = quaternion_from_yaw(float(yaw))
     return pose
 
 

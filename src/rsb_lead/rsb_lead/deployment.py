@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsb_common import time_law
-from rsb_common.geometry import inside_or_near
+from rsb_common.geometry import inside_or_near, wrap_angle
 from rsb_msgs.msg import BarrelCommand, BarrelStatus
 
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
@@ -289,7 +289,7 @@ class Deployment:
                 yaw = float(bp.path.yaw(seg[2]))
                 # arrive tangent to the global path (order-3 local path, eq. 4-7), so the next segment starts on
                 # it; if the turn asked is too sharp for a cubic, let the barrel take its parabola
-                turn = abs(math.remainder(yaw - measured[2], 2 * math.pi))
+                turn = abs(wrap_angle(yaw - measured[2]))
                 out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (float(x), float(y), yaw), self.cfg.period,
                                    use_waypoint_yaw=self.cfg.tangent_waypoints and turn < math.radians(60)))
             elif seg[0] == "turn":
