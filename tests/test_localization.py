@@ -24,11 +24,11 @@ from rsb_lead.localization import (
     Identifier,
     Localizer,
     associate,
+    cast_visible_beams,
     filter_scan,
     moved_detection,
     scan_visibility,
     segment_scan,
-    visible_beams,
 )
 from rsb_sim.laser import LaserParams, scan
 
@@ -401,8 +401,8 @@ def test_occluded_barrel_is_flagged_not_visible():
     res = loc.process(barrels_scan(pose, LMS, [], rng=rng), *fields(LMS), {1: (6.0, 1.0)})
     assert res.association.not_visible == {1: NO_DETECTION}
     # analytic counts agree
-    assert visible_beams(pose, xy[2], [xy[1], xy[3]], R, math.radians(0.5)) == 0
-    assert visible_beams(pose, xy[2], [], R, math.radians(0.5)) >= 3
+    assert cast_visible_beams(pose, xy[2], [xy[1], xy[3]], R, math.radians(0.5)) == 0
+    assert cast_visible_beams(pose, xy[2], [], R, math.radians(0.5)) >= 3
 
 
 @pytest.mark.parametrize("resolution", [1.0, 0.5, 0.25])
@@ -421,10 +421,10 @@ def test_visible_beams_agrees_with_the_simulator_ray_caster(resolution):
             with np.errstate(invalid="ignore"):
                 expected.append(int(np.sum(np.isfinite(t) & (t <= laser.max_range) & (np.abs(ranges - t) < 1e-9))))
         others = np.stack([np.delete(xy, k, axis=0) for k in range(len(xy))])
-        counts = visible_beams(pose, xy, others, R, math.radians(resolution), min_range=laser.min_range,
+        counts = cast_visible_beams(pose, xy, others, R, math.radians(resolution), min_range=laser.min_range,
                                max_range=laser.max_range)
         assert counts.tolist() == expected
-        assert [visible_beams(pose, xy[k], others[k], R, math.radians(resolution)) for k in range(len(xy))] == expected
+        assert [cast_visible_beams(pose, xy[k], others[k], R, math.radians(resolution)) for k in range(len(xy))] == expected
 
 
 def test_visible_beams_vectorized_over_a_grid():
@@ -432,14 +432,14 @@ def test_visible_beams_vectorized_over_a_grid():
     gx, gy = np.meshgrid(np.linspace(0.5, 20, 40), np.linspace(-10, 10, 41))
     grid = np.stack([gx, gy], axis=-1)
     others = [(5.0, 0.0), (10.0, 3.0)]
-    counts = visible_beams(pose, grid, others, R, math.radians(0.5), chunk=5000)
+    counts = cast_visible_beams(pose, grid, others, R, math.radians(0.5), chunk=5000)
     assert counts.shape == (41, 40)
-    loop = np.array([[visible_beams(pose, grid[i, j], others, R, math.radians(0.5)) for j in range(40)]
+    loop = np.array([[cast_visible_beams(pose, grid[i, j], others, R, math.radians(0.5)) for j in range(40)]
                      for i in range(41)])
     assert np.array_equal(counts, loop)
     assert counts[20, 39] == 0                                  # (20, 0) is behind the barrel at (5, 0)
     with pytest.raises(ValueError, match="rad"):
-        visible_beams(pose, (5.0, 0.0), [], R, 0.5)             # degrees by mistake
+        cast_visible_beams(pose, (5.0, 0.0), [], R, 0.5)             # degrees by mistake
 
 
 # --------------------------------------------------------------------------- identification
@@ -473,7 +473,7 @@ def test_identifier_with_shuffled_barrels_from_simulated_scans():
     def all_in_full_view(pts):
         pts = np.asarray(pts)
         others = np.stack([np.delete(pts, k, axis=0) for k in range(len(pts))])
-        return np.array_equal(visible_beams(pose, pts, others, R, res_rad), visible_beams(pose, pts, [], R, res_rad))
+        return np.array_equal(cast_visible_beams(pose, pts, others, R, res_rad), cast_visible_beams(pose, pts, [], R, res_rad))
 
     while True:
         xy = place(rng, pose, 3.0, 10.0, circles, segments, n=6, min_distance=1.2)
@@ -588,7 +588,7 @@ def test_visible_beams_predicts_what_the_detector_finds():
     for _ in range(60):
         xy = place(rng, pose, 1.0, 25.0, np.zeros((0, 3)), np.zeros((0, 4)), n=12, min_distance=0.8)
         others = np.stack([np.delete(xy, k, axis=0) for k in range(len(xy))])
-        predicted = visible_beams(pose, xy, others, R, math.radians(0.5), require_centre=True) >= 3
+        predicted = cast_visible_beams(pose, xy, others, R, math.radians(0.5), require_centre=True) >= 3
         res = loc.process(barrels_scan(pose, EXACT, xy), *fields(EXACT), {k: tuple(p) for k, p in enumerate(xy)})
         found = np.array([k in res.association.matches for k in range(len(xy))])
         agree += int(np.sum(found == predicted))

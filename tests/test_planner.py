@@ -9,7 +9,7 @@ import pytest
 
 from rsb_common import time_law
 from rsb_common.scenario import load_scenario
-from rsb_lead.coordination_space import BarrelPlan, Plan, PlannerConfig, plan_velocities, visible_beams
+from rsb_lead.coordination_space import BarrelPlan, Plan, PlannerConfig, interval_visible_beams, plan_velocities
 from rsb_lead.global_paths import NoPath, plan_global_path
 from rsb_lead.plan_validation import PlanInvalid, validate
 
@@ -80,7 +80,7 @@ def test_barrel_passing_behind_another_waits_to_stay_visible():
     either routes it while visible or waits; the validator's ray casting confirms every moving barrel is seen."""
     cfg = _cfg()
     paths = {1: plan_global_path(1, (-4.0, 2.0, 0.0), (4.0, 2.0), WIDE), 2: plan_global_path(2, (0.0, -2.0, 0.0), (0.0, -2.0), WIDE)}
-    hidden = visible_beams(cfg, np.array([0.0, 2.0]), [np.array([0.0, -2.0])])
+    hidden = interval_visible_beams(cfg, np.array([0.0, 2.0]), [np.array([0.0, -2.0])])
     assert hidden < cfg.min_beams                                 # the middle of 1's path is behind 2
     with pytest.raises(ValueError, match="no priority combination"):
         plan_velocities(paths, cfg)                              # 2 never moves: 1 can never pass
@@ -105,7 +105,7 @@ def test_visible_beams_agree_with_the_ray_caster():
         ranges[~np.isfinite(ranges)] = 1e6
         hit = np.hypot(np.cos(angles) * ranges - pts[0, 0], -10 + np.sin(angles) * ranges - pts[0, 1]) - cfg.radius
         exact = int((np.abs(hit) < 1e-6).sum())
-        assert abs(int(visible_beams(cfg, pts[0], [pts[1], pts[2]])) - exact) <= 1
+        assert abs(int(interval_visible_beams(cfg, pts[0], [pts[1], pts[2]])) - exact) <= 1
 
 
 def test_validator_catches_a_colliding_plan():

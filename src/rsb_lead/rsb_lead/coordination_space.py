@@ -97,7 +97,7 @@ def beam_span(cfg: PlannerConfig, xy, radius: float | None = None):
     return lo, hi, rng
 
 
-def visible_beams(cfg: PlannerConfig, target, occluders, occluder_radius: float | None = None) -> np.ndarray:
+def interval_visible_beams(cfg: PlannerConfig, target, occluders, occluder_radius: float | None = None) -> np.ndarray:
     """Beams that hit `target` (..., 2) and no nearer occluder (list of (..., 2) arrays broadcasting with it), the
     occluders `occluder_radius` wide (default the barrels' radius)."""
     lo, hi, rng = beam_span(cfg, target)
@@ -242,9 +242,9 @@ def obstacle_regions(paths: dict, cfg: PlannerConfig, step: float = 0.1) -> list
         a, b = pts[i][:, None, :], pts[j][None, :, :]
         occupied = np.linalg.norm(a - b, axis=-1) < cfg.safety_distance + cfg.separation_margin + 2 * step
         if paths[i].length > 1e-6 or paths[i].turn != 0.0:
-            occupied |= visible_beams(cfg, a, [b], cfg.radius + cfg.occlusion_margin) < cfg.min_beams + cfg.beam_margin
+            occupied |= interval_visible_beams(cfg, a, [b], cfg.radius + cfg.occlusion_margin) < cfg.min_beams + cfg.beam_margin
         if paths[j].length > 1e-6 or paths[j].turn != 0.0:
-            occupied |= visible_beams(cfg, b, [a], cfg.radius + cfg.occlusion_margin) < cfg.min_beams + cfg.beam_margin
+            occupied |= interval_visible_beams(cfg, b, [a], cfg.radius + cfg.occlusion_margin) < cfg.min_beams + cfg.beam_margin
         labels, n = ndimage.label(occupied, structure=np.ones((3, 3)))
         for k in range(1, n + 1):
             ai, bj = np.nonzero(labels == k)
@@ -360,13 +360,13 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             if others:
                 occ = np.stack([o[0] for o in others])                          # (M, Q, 2)
                 ok &= (np.linalg.norm(occ[None] - xy[:, None], axis=-1) >= apart).all(axis=(1, 2))
-                ok &= ~moving | (visible_beams(cfg, xy, [o for o in occ], wide) >= need).all(axis=1)
+                ok &= ~moving | (interval_visible_beams(cfg, xy, [o for o in occ], wide) >= need).all(axis=1)
                 for k, (oxy, omoving) in enumerate(others):
                     if omoving:
                         rest = [occ[m] for m in range(len(others)) if m != k] + [xy]
-                        ok &= (visible_beams(cfg, oxy, rest, wide) >= need).all(axis=1)
+                        ok &= (interval_visible_beams(cfg, oxy, rest, wide) >= need).all(axis=1)
             else:
-                ok &= ~moving | (visible_beams(cfg, xy, []) >= need).all(axis=1)
+                ok &= ~moving | (interval_visible_beams(cfg, xy, []) >= need).all(axis=1)
             if static is not None:
                 ok &= (np.linalg.norm(xy - static[0], axis=-1) >= static[1]).all(axis=1)
             # do not park in a higher barrel's way

@@ -14,7 +14,7 @@ import numpy as np
 from rsb_common.geometry import points_in_polygon, wrap_angle
 from rsb_common.scenario import BarrelSpec
 
-from .coordination_space import visible_beams
+from .coordination_space import interval_visible_beams
 from .planner import config_for
 
 
@@ -32,7 +32,7 @@ def random_shoulder(scenario, seed: int, x_range=(1.0, 10.0), y_range=(-4.6, -3.
             continue
         if not points_in_polygon(xy, scenario.world.work_area).all():
             continue
-        if min(int(visible_beams(cfg, xy[k], [xy[m] for m in range(len(ids)) if m != k])) for k in range(len(ids))) \
+        if min(int(interval_visible_beams(cfg, xy[k], [xy[m] for m in range(len(ids)) if m != k])) for k in range(len(ids))) \
                 < min_beams:
             continue
         yaw = rng.uniform(-max_yaw, max_yaw, len(ids))
