@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rsb_common.geometry import point_in_polygon
+from rsb_common.geometry import point_in_polygon, polygon_is_simple
 from rsb_common.scenario import (
     BarrelSpec,
     LaneClosure,
@@ -17,7 +17,6 @@ from rsb_common.scenario import (
     TargetSpec,
     load_scenario,
     load_scenario_dict,
-    polygon_is_simple,
 )
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

@@ -1,9 +1,12 @@
-"""Planar geometry of the map frame and the robot frame {R} (thesis 3.2.1, eq. 4-5): angle wrap, frame transforms, point-in-polygon and polygon distances."""
+"""Planar geometry of the map frame and the robot frame {R} (thesis 3.2.1, eq. 4-5): angle wrap, frame transforms, point-in-polygon, polygon distances and simplicity."""
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 import numpy as np
+
+_Point = tuple[float, float]
 
 
 def wrap_angle(a):
@@ -103,3 +106,65 @@ def inside_or_near(points, polygon, margin: float) -> np.ndarray:
     """(N,) bool: each point inside the polygon, or within margin (m) of its boundary."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     return points_in_polygon(pts, polygon) | (distance_to_boundary(pts, polygon) <= margin)
+
+
+def polygon_is_simple(polygon: Sequence[Sequence[float]]) -> bool:
+    """At least 3 distinct consecutive vertices, nonzero area, and no edge touching a non-adjacent one."""
+    return polygon_defect(polygon) is None
+
+
+def polygon_defect(polygon: Sequence[Sequence[float]]) -> str | None:
+    """Why the polygon is not simple, or None."""
+    points = [(float(x), float(y)) for x, y in polygon]
+    n = len(points)
+    if n < 3:
+        return f"expected at least 3 vertices, got {n}"
+    edges = [(points[i], points[(i + 1) % n]) for i in range(n)]
+    for i, (a, b) in enumerate(edges):
+        if a == b:
+            return f"vertices {i} and {(i + 1) % n} coincide"
+    if all(_cross(points[0], points[1], p) == 0 for p in points[2:]):
+        return "has zero area (all vertices on one line)"
+    for i in range(n):
+        for j in range(i + 1, n):
+            (a, b), (p, q) = edges[i], edges[j]
+            if j == i + 1:  # b == p is shared: only a fold back along the same line overlaps
+                bad = _folds_back(b, a, q)
+            elif i == 0 and j == n - 1:  # a == q is shared
+                bad = _folds_back(a, b, p)
+            else:
+                bad = _segments_intersect(a, b, p, q)
+            if bad:
+                return f"is self-intersecting: edge {i}-{(i + 1) % n} meets edge {j}-{(j + 1) % n}"
+    xs, ys = zip(*points, strict=False)
+    extent = max(max(xs) - min(xs), max(ys) - min(ys))
+    if abs(sum(a[0] * b[1] - b[0] * a[1] for a, b in edges)) <= 1e-12 * extent**2:
+        return "has zero area"
+    return None
+
+
+def _cross(o: _Point, a: _Point, b: _Point) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _folds_back(shared: _Point, a: _Point, b: _Point) -> bool:
+    """Edges shared-a and shared-b lie on one line and point the same way (they overlap)."""
+    same_direction = (a[0] - shared[0]) * (b[0] - shared[0]) + (a[1] - shared[1]) * (b[1] - shared[1]) > 0
+    return _cross(shared, a, b) == 0 and same_direction
+
+
+def _in_box(p: _Point, a: _Point, b: _Point) -> bool:
+    return min(a[0], b[0]) <= p[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= p[1] <= max(a[1], b[1])
+
+
+def _segments_intersect(a: _Point, b: _Point, p: _Point, q: _Point) -> bool:
+    """Closed segments a-b and p-q share at least one point."""
+    d1, d2, d3, d4 = _cross(p, q, a), _cross(p, q, b), _cross(a, b, p), _cross(a, b, q)
+    if ((d1 > 0) != (d2 > 0) and d1 != 0 and d2 != 0) and ((d3 > 0) != (d4 > 0) and d3 != 0 and d4 != 0):
+        return True
+    return (
+        (d1 == 0 and _in_box(a, p, q))
+        or (d2 == 0 and _in_box(b, p, q))
+        or (d3 == 0 and _in_box(p, a, b))
+        or (d4 == 0 and _in_box(q, a, b))
+    )

@@ -1,247 +1,31 @@
-"""Scenario file: load and validate the YAML contract shared by sim, lead and analysis."""
+"""Validation of a scenario document: every section parsed and checked, every problem collected with its key path."""
 from __future__ import annotations
 
 import functools
 import math
 import numbers
 import operator
-import os
-from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable, Iterator, Sequence
 
-import yaml
+from ..geometry import point_in_polygon, polygon_defect, wrap_angle
+from .formatting import _barrel_name, _ids, _is_int, _key_path, _show
+from .model import (
+    _MISSING,
+    LANE_SIDES,
+    LASER_RESOLUTIONS_DEG,
+    MAX_BARREL_ID,
+    MAX_LASER_RANGE,
+    MAX_ROBOT_SPEED,
+    LaneClosure,
+    LaserSpec,
+    Point,
+    Pose,
+    RobotParams,
+    TargetSpec,
+    World,
+    WorldFeature,
+)
 
-from .geometry import point_in_polygon, wrap_angle
-
-__all__ = [
-    "BarrelSpec",
-    "LaneClosure",
-    "LaserSpec",
-    "RobotParams",
-    "Scenario",
-    "ScenarioError",
-    "TargetSpec",
-    "World",
-    "WorldFeature",
-    "load_scenario",
-    "load_scenario_dict",
-    "polygon_is_simple",
-]
-
-MAX_BARREL_ID = 65535
-MAX_ROBOT_SPEED = 2.3  # m/s: the thesis robot's top speed of about 8 km/h, rounded up
-MAX_LASER_RANGE = 80.0  # m: the SICK LMS200's maximum range
-LASER_RESOLUTIONS_DEG = (1.0, 0.5, 0.25)  # the LMS200's angular resolutions
-LANE_SIDES = ("left", "right")
-
-# A required key that is absent: _Checker.mapping reports it, every other check then skips it.
-_MISSING = object()
-
-Point = tuple[float, float]
-Pose = tuple[float, float, float]
-
-
-class ScenarioError(ValueError):
-    """Raised with every problem found; .problems is a list of (key_path, message)."""
-
-    def __init__(self, source: str, problems: Sequence[tuple[str, str]]):
-        self.source = source
-        self.problems: list[tuple[str, str]] = list(problems)
-        text = "; ".join(f"{path}: {message}" if path else message for path, message in self.problems)
-        super().__init__(" ".join(f"{source}: {text}".split()))
-
-
-# --------------------------------------------------------------------------- data
-
-
-@dataclass(frozen=True)
-class BarrelSpec:
-    id: int
-    pose: Pose  # x m, y m, yaw rad in (-pi, pi], map frame
-
-
-@dataclass(frozen=True)
-class TargetSpec:
-    id: int  # the barrel this target is for
-    position: Point  # x m, y m, map frame
-
-
-@dataclass(frozen=True)
-class LaneClosure:
-    side: str  # 'left' | 'right'
-    lane_width: float  # m
-    speed_mph: float  # posted speed, selects the taper length
-    start_x: float  # m, where the taper begins along the road
-    # m, map y of the closed lane's outer edge line (right lane: its right edge, by the shoulder; left lane: its
-    # left edge); the taper runs from (start_x, edge_y) to y = edge_y + lane_width (right) or - lane_width (left)
-    edge_y: float
-    lanes: int = 2
-    scale: float | None = None  # 0 < scale <= 1 shrinks the closure geometry
-
-    def to_dict(self) -> dict[str, Any]:
-        return {key: value for key, value in asdict(self).items() if value is not None}
-
-
-@dataclass(frozen=True)
-class RobotParams:
-    """The barrel robots' geometry and limits (the scenario's `robot` block)."""
-    radius: float = 0.25  # m, of the 50 cm drum: what the laser sees and what keeps them apart
-    track_width: float = 0.40  # m, D: wheel to wheel (thesis 4.2; not given there, chosen for the 0.5 m base)
-    max_speed: float = 0.5  # m/s
-    safety_distance: float = 0.8  # m, centre to centre
-
-
-@dataclass(frozen=True)
-class LaserSpec:
-    pose: Pose  # the lead's scanner in the map frame
-    resolution_deg: float = 0.5
-    max_range: float = 32.0  # m
-
-
-@dataclass(frozen=True)
-class WorldFeature:
-    """A static object the laser sees: a 'line' (points), 'circle' (center, radius) or 'box' (center, size, yaw)."""
-
-    kind: str
-    points: tuple[Point, ...] = ()
-    center: Point | None = None
-    radius: float | None = None  # m
-    size: tuple[float, float] | None = None  # length m (along yaw), width m
-    yaw: float = 0.0  # rad
-    label: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        data: dict[str, Any] = {"kind": self.kind}
-        data.update({key: _plain(getattr(self, key)) for key in _FEATURE_FIELDS[self.kind]})
-        if self.label:
-            data["label"] = self.label
-        return data
-
-
-@dataclass(frozen=True)
-class World:
-    work_area: tuple[Point, ...]  # simple polygon, map frame
-    features: tuple[WorldFeature, ...] = ()
-
-
-@dataclass(frozen=True)
-class Scenario:
-    name: str
-    seed: int
-    world: World
-    laser: LaserSpec
-    robot: RobotParams
-    barrels: tuple[BarrelSpec, ...]
-    targets: tuple[TargetSpec, ...]  # empty when the goal is a lane closure
-    lane_closure: LaneClosure | None
-    duration: float | None = None  # s, default run length
-    source: str = field(default="<string>", compare=False)
-
-    def barrel_ids(self) -> list[int]:
-        return sorted(barrel.id for barrel in self.barrels)
-
-    def with_barrel_count(self, n: int) -> Scenario:
-        """A copy with the first n barrels in ascending id order (and only their targets)."""
-        if not _is_int(n):
-            raise ScenarioError(self.source, [("barrels", f"barrel count must be an integer, got {_show(n)}")])
-        if n < 1:
-            raise ScenarioError(self.source, [("barrels", f"barrel count must be >= 1, got {n}")])
-        if n > len(self.barrels):
-            message = f"requested {n} barrels but only {len(self.barrels)} exist (ids {_ids(self.barrel_ids())})"
-            raise ScenarioError(self.source, [("barrels", message)])
-        kept = tuple(sorted(self.barrels, key=lambda barrel: barrel.id)[:n])
-        kept_ids = {barrel.id for barrel in kept}
-        return replace(self, barrels=kept, targets=tuple(t for t in self.targets if t.id in kept_ids))
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain lists and dicts (YAML-safe) that load_scenario_dict turns back into an equal Scenario."""
-        data: dict[str, Any] = {"name": self.name, "seed": self.seed}
-        if self.duration is not None:
-            data["duration"] = self.duration
-        data["world"] = {
-            "work_area": _plain(self.world.work_area),
-            "features": [feature.to_dict() for feature in self.world.features],
-        }
-        data["laser"] = _plain(asdict(self.laser))
-        data["robot"] = asdict(self.robot)
-        data["barrels"] = [_plain(asdict(barrel)) for barrel in self.barrels]
-        if self.lane_closure is not None:
-            data["goal"] = {"lane_closure": self.lane_closure.to_dict()}
-        else:
-            data["goal"] = {"targets": [_plain(asdict(target)) for target in self.targets]}
-        return data
-
-
-# --------------------------------------------------------------------------- loading
-
-
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    source = os.fspath(path)
-    try:
-        with open(source, encoding="utf-8") as stream:
-            text = stream.read()
-    except FileNotFoundError:
-        raise ScenarioError(source, [("", "file not found")]) from None
-    except OSError as exc:
-        raise ScenarioError(source, [("", f"cannot read file: {exc.strerror}")]) from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(source, [("", f"cannot read file: not UTF-8 text ({exc.reason})")]) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(source, [("", _yaml_message(exc))]) from None
-    return load_scenario_dict(data, source)
-
-
-def load_scenario_dict(data: dict[str, Any], source: str = "<string>") -> Scenario:
-    if not isinstance(data, dict):
-        got = "an empty document" if data is None else _show(data)
-        raise ScenarioError(source, [("", f"top level must be a mapping, got {got}")])
-    c = _Checker()
-    c.mapping(data, "", required=("name", "seed", "world", "laser", "barrels", "goal"), optional=("duration", "robot"))
-    name = c.string(_field(data, "name"), "name", allow_empty=False)
-    seed = c.integer(_field(data, "seed"), "seed", ge=0)
-    duration = _field(data, "duration", None)
-    if duration is not None:
-        duration = c.number(duration, "duration", gt=0)
-    world = _parse_world(c, _field(data, "world"))
-    laser = _parse_laser(c, _field(data, "laser"))
-    robot = _parse_robot(c, _field(data, "robot", {}))
-    area = world.work_area if world else None
-    barrels = _parse_barrels(c, _field(data, "barrels"), area, robot.radius if robot else None)
-    barrel_ids = [barrel_id for barrel_id, _ in barrels] if barrels is not None else None
-    targets, lane_closure = _parse_goal(
-        c,
-        _field(data, "goal"),
-        barrel_ids if barrel_ids is not None and None not in barrel_ids else None,
-        area,
-        robot.safety_distance if robot else None,
-    )
-    if c.problems:
-        raise ScenarioError(source, c.problems)
-    return Scenario(
-        name=name,
-        seed=seed,
-        world=world,
-        laser=laser,
-        robot=robot,
-        barrels=tuple(BarrelSpec(barrel_id, pose) for barrel_id, pose in barrels),
-        targets=targets,
-        lane_closure=lane_closure,
-        duration=duration,
-        source=source,
-    )
-
-
-def _yaml_message(exc: yaml.YAMLError) -> str:
-    mark = getattr(exc, "problem_mark", None)
-    problem = getattr(exc, "problem", None) or str(exc)
-    if mark is None:
-        return f"invalid YAML: {problem}"
-    return f"invalid YAML at line {mark.line + 1}, column {mark.column + 1}: {problem}"
-
-
-# --------------------------------------------------------------------------- section parsers
 # Each parser reports problems to the checker and returns what it could parse (fields that failed
 # are None); the final Scenario is only built when no problem was reported at all.
 
@@ -251,7 +35,7 @@ def _parse_world(c: _Checker, value: Any) -> World | None:
     if m is None:
         return None
     area = c.points(_field(m, "work_area"), "world.work_area", min_len=3)
-    if area is not None and (defect := _polygon_defect(area)):
+    if area is not None and (defect := polygon_defect(area)):
         c.report("world.work_area", defect)
         area = None
     features = c.sequence(_field(m, "features", ()), "world.features") or ()
@@ -604,109 +388,3 @@ def _close_pairs(points: Sequence[Point | None], limit: float) -> Iterator[tuple
         for i, a in enumerate(points[:j]):
             if a is not None and b is not None and (distance := math.dist(a[:2], b[:2])) < limit:
                 yield i, j, distance
-
-
-def _barrel_name(barrel_id: int | None, index: int, list_path: str = "barrels") -> str:
-    return f"barrel {barrel_id}" if barrel_id is not None else f"{list_path}[{index}]"
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
-
-
-def _key_path(path: str, key: Any) -> str:
-    return f"{path}.{key}" if path else str(key)
-
-
-def _show(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _ids(ids: Sequence[int]) -> str:
-    return ", ".join(map(str, ids))
-
-
-def _plain(value: Any) -> Any:
-    """Tuples to lists, recursively (yaml.safe_dump cannot write tuples)."""
-    if isinstance(value, dict):
-        return {key: _plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(item) for item in value]
-    return value
-
-
-# --------------------------------------------------------------------------- geometry
-
-
-def polygon_is_simple(polygon: Sequence[Sequence[float]]) -> bool:
-    """At least 3 distinct consecutive vertices, nonzero area, and no edge touching a non-adjacent one."""
-    return _polygon_defect(polygon) is None
-
-
-def _polygon_defect(polygon: Sequence[Sequence[float]]) -> str | None:
-    """Why the polygon is not simple, or None."""
-    points = [(float(x), float(y)) for x, y in polygon]
-    n = len(points)
-    if n < 3:
-        return f"expected at least 3 vertices, got {n}"
-    edges = [(points[i], points[(i + 1) % n]) for i in range(n)]
-    for i, (a, b) in enumerate(edges):
-        if a == b:
-            return f"vertices {i} and {(i + 1) % n} coincide"
-    if all(_cross(points[0], points[1], p) == 0 for p in points[2:]):
-        return "has zero area (all vertices on one line)"
-    for i in range(n):
-        for j in range(i + 1, n):
-            (a, b), (p, q) = edges[i], edges[j]
-            if j == i + 1:  # b == p is shared: only a fold back along the same line overlaps
-                bad = _folds_back(b, a, q)
-            elif i == 0 and j == n - 1:  # a == q is shared
-                bad = _folds_back(a, b, p)
-            else:
-                bad = _segments_intersect(a, b, p, q)
-            if bad:
-                return f"is self-intersecting: edge {i}-{(i + 1) % n} meets edge {j}-{(j + 1) % n}"
-    xs, ys = zip(*points, strict=False)
-    extent = max(max(xs) - min(xs), max(ys) - min(ys))
-    if abs(sum(a[0] * b[1] - b[0] * a[1] for a, b in edges)) <= 1e-12 * extent**2:
-        return "has zero area"
-    return None
-
-
-def _cross(o: Point, a: Point, b: Point) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
-def _folds_back(shared: Point, a: Point, b: Point) -> bool:
-    """Edges shared-a and shared-b lie on one line and point the same way (they overlap)."""
-    same_direction = (a[0] - shared[0]) * (b[0] - shared[0]) + (a[1] - shared[1]) * (b[1] - shared[1]) > 0
-    return _cross(shared, a, b) == 0 and same_direction
-
-
-def _in_box(p: Point, a: Point, b: Point) -> bool:
-    return min(a[0], b[0]) <= p[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= p[1] <= max(a[1], b[1])
-
-
-def _segments_intersect(a: Point, b: Point, p: Point, q: Point) -> bool:
-    """Closed segments a-b and p-q share at least one point."""
-    d1, d2, d3, d4 = _cross(p, q, a), _cross(p, q, b), _cross(a, b, p), _cross(a, b, q)
-    if ((d1 > 0) != (d2 > 0) and d1 != 0 and d2 != 0) and ((d3 > 0) != (d4 > 0) and d3 != 0 and d4 != 0):
-        return True
-    return (
-        (d1 == 0 and _in_box(a, p, q))
-        or (d2 == 0 and _in_box(b, p, q))
-        or (d3 == 0 and _in_box(p, a, b))
-        or (d4 == 0 and _in_box(q, a, b))
-    )
-
-
-def _on_segment(p: Point, a: Point, b: Point, tolerance: float = 1e-9) -> bool:
-    """p lies on segment a-b, within tolerance metres."""
-    length = math.dist(a, b)
-    if length == 0:
-        return math.dist(p, a) <= tolerance
-    if abs(_cross(a, b, p)) / length > tolerance:
-        return False
-    along = ((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / length
-    return -tolerance <= along <= length + tolerance

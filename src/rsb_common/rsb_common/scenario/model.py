@@ -1,0 +1,152 @@
+"""The scenario model (the YAML contract shared by sim, lead and analysis): world, laser, robot, barrels and goal as frozen dataclasses."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Sequence
+
+from .formatting import _ids, _is_int, _plain, _show
+
+MAX_BARREL_ID = 65535
+MAX_ROBOT_SPEED = 2.3  # m/s: the thesis robot's top speed of about 8 km/h, rounded up
+MAX_LASER_RANGE = 80.0  # m: the SICK LMS200's maximum range
+LASER_RESOLUTIONS_DEG = (1.0, 0.5, 0.25)  # the LMS200's angular resolutions
+LANE_SIDES = ("left", "right")
+
+# A required key that is absent: _Checker.mapping reports it, every other check then skips it.
+_MISSING = object()
+
+Point = tuple[float, float]
+Pose = tuple[float, float, float]
+
+
+class ScenarioError(ValueError):
+    """Raised with every problem found; .problems is a list of (key_path, message)."""
+
+    def __init__(self, source: str, problems: Sequence[tuple[str, str]]):
+        self.source = source
+        self.problems: list[tuple[str, str]] = list(problems)
+        text = "; ".join(f"{path}: {message}" if path else message for path, message in self.problems)
+        super().__init__(" ".join(f"{source}: {text}".split()))
+
+
+# --------------------------------------------------------------------------- data
+
+
+@dataclass(frozen=True)
+class BarrelSpec:
+    id: int
+    pose: Pose  # x m, y m, yaw rad in (-pi, pi], map frame
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    id: int  # the barrel this target is for
+    position: Point  # x m, y m, map frame
+
+
+@dataclass(frozen=True)
+class LaneClosure:
+    side: str  # 'left' | 'right'
+    lane_width: float  # m
+    speed_mph: float  # posted speed, selects the taper length
+    start_x: float  # m, where the taper begins along the road
+    # m, map y of the closed lane's outer edge line (right lane: its right edge, by the shoulder; left lane: its
+    # left edge); the taper runs from (start_x, edge_y) to y = edge_y + lane_width (right) or - lane_width (left)
+    edge_y: float
+    lanes: int = 2
+    scale: float | None = None  # 0 < scale <= 1 shrinks the closure geometry
+
+    def to_dict(self) -> dict[str, Any]:
+        return {key: value for key, value in asdict(self).items() if value is not None}
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """The barrel robots' geometry and limits (the scenario's `robot` block)."""
+    radius: float = 0.25  # m, of the 50 cm drum: what the laser sees and what keeps them apart
+    track_width: float = 0.40  # m, D: wheel to wheel (thesis 4.2; not given there, chosen for the 0.5 m base)
+    max_speed: float = 0.5  # m/s
+    safety_distance: float = 0.8  # m, centre to centre
+
+
+@dataclass(frozen=True)
+class LaserSpec:
+    pose: Pose  # the lead's scanner in the map frame
+    resolution_deg: float = 0.5
+    max_range: float = 32.0  # m
+
+
+@dataclass(frozen=True)
+class WorldFeature:
+    """A static object the laser sees: a 'line' (points), 'circle' (center, radius) or 'box' (center, size, yaw)."""
+
+    kind: str
+    points: tuple[Point, ...] = ()
+    center: Point | None = None
+    radius: float | None = None  # m
+    size: tuple[float, float] | None = None  # length m (along yaw), width m
+    yaw: float = 0.0  # rad
+    label: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        data: dict[str, Any] = {"kind": self.kind}
+        from .validation import _FEATURE_FIELDS  # the schema of each kind (validation imports this module)
+
+        data.update({key: _plain(getattr(self, key)) for key in _FEATURE_FIELDS[self.kind]})
+        if self.label:
+            data["label"] = self.label
+        return data
+
+
+@dataclass(frozen=True)
+class World:
+    work_area: tuple[Point, ...]  # simple polygon, map frame
+    features: tuple[WorldFeature, ...] = ()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    seed: int
+    world: World
+    laser: LaserSpec
+    robot: RobotParams
+    barrels: tuple[BarrelSpec, ...]
+    targets: tuple[TargetSpec, ...]  # empty when the goal is a lane closure
+    lane_closure: LaneClosure | None
+    duration: float | None = None  # s, default run length
+    source: str = field(default="<string>", compare=False)
+
+    def barrel_ids(self) -> list[int]:
+        return sorted(barrel.id for barrel in self.barrels)
+
+    def with_barrel_count(self, n: int) -> Scenario:
+        """A copy with the first n barrels in ascending id order (and only their targets)."""
+        if not _is_int(n):
+            raise ScenarioError(self.source, [("barrels", f"barrel count must be an integer, got {_show(n)}")])
+        if n < 1:
+            raise ScenarioError(self.source, [("barrels", f"barrel count must be >= 1, got {n}")])
+        if n > len(self.barrels):
+            message = f"requested {n} barrels but only {len(self.barrels)} exist (ids {_ids(self.barrel_ids())})"
+            raise ScenarioError(self.source, [("barrels", message)])
+        kept = tuple(sorted(self.barrels, key=lambda barrel: barrel.id)[:n])
+        kept_ids = {barrel.id for barrel in kept}
+        return replace(self, barrels=kept, targets=tuple(t for t in self.targets if t.id in kept_ids))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain lists and dicts (YAML-safe) that load_scenario_dict turns back into an equal Scenario."""
+        data: dict[str, Any] = {"name": self.name, "seed": self.seed}
+        if self.duration is not None:
+            data["duration"] = self.duration
+        data["world"] = {
+            "work_area": _plain(self.world.work_area),
+            "features": [feature.to_dict() for feature in self.world.features],
+        }
+        data["laser"] = _plain(asdict(self.laser))
+        data["robot"] = asdict(self.robot)
+        data["barrels"] = [_plain(asdict(barrel)) for barrel in self.barrels]
+        if self.lane_closure is not None:
+            data["goal"] = {"lane_closure": self.lane_closure.to_dict()}
+        else:
+            data["goal"] = {"targets": [_plain(asdict(target)) for target in self.targets]}
+        return data
