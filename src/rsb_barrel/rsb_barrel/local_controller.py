@@ -105,9 +105,8 @@ class LocalController:
         relative = bool(getattr(cmd, "relative", False))
         if relative:       # no lead fix: plan from our own odometry, the waypoint given in our frame {R}
             measured = self.odom.pose
-            c, s = math.cos(measured[2]), math.sin(measured[2])
-            cmd = _Relative(cmd, (measured[0] + c * cmd.waypoint.x - s * cmd.waypoint.y,
-                                  measured[1] + s * cmd.waypoint.x + c * cmd.waypoint.y, measured[2] + cmd.waypoint.yaw))
+            x, y = to_map_frame(measured, [(cmd.waypoint.x, cmd.waypoint.y)])[0]
+            cmd = _Relative(cmd, (float(x), float(y), measured[2] + cmd.waypoint.yaw))
         else:
             measured = (cmd.measured_pose.x, cmd.measured_pose.y, cmd.measured_pose.yaw)
         plan = None

@@ -1,4 +1,4 @@
-"""The chapter-6.3 field test in one process: the simulator's plant and LMS200, every barrel's LocalController and the lead's Deployment, without DDS (the campaign of issue 5 runs it many times).
+"""The chapter-6.3 field test in one process: the simulator's plant and LMS200, every barrel's LocalController and the lead's Deployment, without DDS (the campaign runs it many times).
 
 The same objects as the nodes: BarrelPlant and laser.scan (sim_node), LocalController
 (barrel_node), Localizer and Deployment (lead_node). Commands reach the barrels at once (no radio

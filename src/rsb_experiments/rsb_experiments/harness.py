@@ -1,4 +1,4 @@
-"""In-process harness (issue 3 item 7): the simulator's plant and the barrels' LocalController stepped together without DDS, for Monte Carlo experiments.
+"""In-process harness (thesis chapter 6 experiments): the simulator's plant and the barrels' LocalController stepped together without DDS, for Monte Carlo experiments.
 
 The same BarrelPlant as sim_node and the same LocalController as barrel_node. Each plant row is
 one barrel, so independent repeated runs are batched as rows of one vectorized plant. Every

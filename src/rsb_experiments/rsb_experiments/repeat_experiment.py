@@ -1,4 +1,4 @@
-"""The thesis's repeated-move experiment (chapter 6.2.2): 1 m forward and 1 m left in 5 s, N runs, error statistics; and the calibration of the odometry error model against it (issue 3 item 3).
+"""The thesis's repeated-move experiment (chapter 6.2.2): 1 m forward and 1 m left in 5 s, N runs, error statistics; and the calibration of the odometry error model against it.
 
 ROS-free. The runs are rows of one vectorized plant in the harness, each with its own
 LocalController, so every run uses the same code as the nodes. Errors are the final position

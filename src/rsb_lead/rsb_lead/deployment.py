@@ -1,4 +1,4 @@
-"""The lead's deployment sequence (thesis 2.3 and 3.5; issue 5 item 6): identify the barrels, plan, send each its segment every period, monitor, correct the final positions.
+"""The lead's deployment sequence (thesis 2.3 and 3.5): identify the barrels, plan, send each its segment every period, monitor, correct the final positions.
 
 ROS-free: lead_node feeds it scans' detections, the barrels' odometry yaw and statuses, and sends
 the commands tick() returns; the in-process field test drives the same object. Phases:

@@ -1,4 +1,4 @@
-"""Lane-closure formation: MUTCD merging-taper targets for the barrels and their bottleneck assignment (thesis 6.3, issue 5)."""
+"""Lane-closure formation: MUTCD merging-taper targets for the barrels and their bottleneck assignment (thesis 6.3)."""
 from __future__ import annotations
 
 import dataclasses

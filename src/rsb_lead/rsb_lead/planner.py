@@ -111,7 +111,7 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
 
 
 def plan_document(result: PlanResult, dt: float = 0.1) -> dict:
-    """The JSON of `rsb plan` (issue 5 item 4)."""
+    """The JSON of `rsb plan`."""
     samples = result.plan.sample(dt)
     v = result.validation
     return {"barrels": [{"id": i, "target": list(result.targets.get(i, samples[i][0, 1:3])),

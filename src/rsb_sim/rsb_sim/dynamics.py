@@ -61,7 +61,7 @@ class PlantParams:
 
 @dataclass(frozen=True)
 class OdometryErrors:
-    """Physically meaningful sources of dead-reckoning error and of run-to-run spread (issue 3 item 3); zero = ideal.
+    """Physically meaningful sources of dead-reckoning error and of run-to-run spread: zero = ideal.
 
     The controller dead-reckons with the nominal wheel radius and track; the plant moves with
     these true values. radius_scale is the effective rolling radius under load against the

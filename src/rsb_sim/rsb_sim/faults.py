@@ -1,4 +1,4 @@
-"""Fault injection into the simulator (issue 3 item 6): motor power cut, frozen wheel, slip burst, displacement, radio loss and delay.
+"""Fault injection into the simulator : motor power cut, frozen wheel, slip burst, displacement, radio loss and delay.
 
 ROS-free; sim_node's /sim/inject_fault service calls FaultInjector.inject and its clock calls
 tick. A fault with a duration ends by itself; CLEAR ends every fault of a barrel.
