@@ -87,8 +87,19 @@ def _sinc(u: float) -> float:
     return math.sin(u) / u if abs(u) > 1e-8 else 1.0 - u * u / 6.0
 
 
+class _FunctionOfRx:
+    """A path that is a function Ry(Rx) from Rx = 0 to x_f: it drives forwards for x_f > 0, backwards for x_f < 0."""
+
+    x_f: float
+
+    @property
+    def direction(self) -> float:
+        """+1 driving forwards, -1 backwards."""
+        return 1.0 if self.x_f > 0 else -1.0
+
+
 @dataclass(frozen=True)
-class Parabola:
+class Parabola(_FunctionOfRx):
     """The order-2 path in {R} (eq. 4-6): Ry = C Rx^2, Rx from 0 to x_f."""
     x_f: float
     c: float
@@ -102,11 +113,6 @@ class Parabola:
     @property
     def length(self) -> float:
         return abs(parabola_length(self.x_f, self.c))
-
-    @property
-    def direction(self) -> float:
-        """+1 driving forwards, -1 backwards."""
-        return 1.0 if self.x_f > 0 else -1.0
 
     def x_at(self, s: float) -> float:
         """Rx at arc length s >= 0 from the start: exact inversion of eq. 4-9 (Newton, quadratic convergence)."""
@@ -127,7 +133,7 @@ class Parabola:
 
 
 @dataclass(frozen=True)
-class Cubic:
+class Cubic(_FunctionOfRx):
     """The order-3 path in {R} (eq. 4-7): Ry = C2 Rx^2 + C3 Rx^3, Rx from 0 to x_f, final heading imposed (constraint 4)."""
     x_f: float
     c2: float
@@ -175,11 +181,6 @@ class Cubic:
     @property
     def length(self) -> float:
         return float(self._cum[-1])
-
-    @property
-    def direction(self) -> float:
-        """+1 driving forwards, -1 backwards."""
-        return 1.0 if self.x_f > 0 else -1.0
 
     def length_to(self, x: float) -> float:
         """Arc length from the start to Rx = x (signed like x): table plus Gauss-Legendre on the last panel."""
