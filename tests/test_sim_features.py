@@ -45,9 +45,8 @@ def test_world_monitor_reports_changes_only():
 
 def test_event_kinds_match_the_message():
     assert not [n for n in vars(world_events) if n in ("CONTACT", "CONTACT_END", "LEFT_WORK_AREA", "ENTERED_WORK_AREA")]
-    for name in ("MOTOR_POWER_CUT", "WHEEL_FREEZE", "SLIP_BURST", "DISPLACE", "DROP_COMMANDS", "DELAY_COMMANDS",
-                 "CLEAR"):
-        assert getattr(faults, name) == getattr(InjectFault.Request, name)
+    assert not [n for n in vars(faults) if n in ("MOTOR_POWER_CUT", "WHEEL_FREEZE", "SLIP_BURST", "DISPLACE",
+                                                "DROP_COMMANDS", "DELAY_COMMANDS", "CLEAR")]
 
 
 def test_radio_drop_fraction_is_seeded_and_delay_holds_messages():
@@ -72,7 +71,7 @@ def _injector():
 
 def test_faults_act_on_the_plant_and_expire():
     plant, inj = _injector()
-    inj.inject(0.0, 1, faults.MOTOR_POWER_CUT, duration=1.0)
+    inj.inject(0.0, 1, InjectFault.Request.MOTOR_POWER_CUT, duration=1.0)
     plant.set_command(0, 10, 10)
     plant.set_command(1, 10, 10)
     for _ in range(500):
@@ -80,37 +79,37 @@ def test_faults_act_on_the_plant_and_expire():
     assert plant.wheel_rate[0].tolist() == [0.0, 0.0] and (plant.wheel_rate[1] > 1).all()
     assert inj.tick(0.9) == [] and inj.tick(1.0) == ["barrel 1: motor power cut"]
     assert not plant.faults.motor_off.any()
-    inj.inject(0.0, 2, faults.WHEEL_FREEZE, wheel=1)
+    inj.inject(0.0, 2, InjectFault.Request.WHEEL_FREEZE, wheel=1)
     for _ in range(500):
         plant.step(0.001)
     assert plant.wheel_rate[1, 1] == 0.0 and plant.pose[1, 2] < -0.1      # pivots on the locked right wheel
-    assert inj.inject(0.0, 2, faults.CLEAR) == "barrel 2: cleared 1 fault(s)" and not plant.faults.wheel_frozen.any()
+    assert inj.inject(0.0, 2, InjectFault.Request.CLEAR) == "barrel 2: cleared 1 fault(s)" and not plant.faults.wheel_frozen.any()
 
 
 def test_displace_slip_and_radio_faults():
     plant, inj = _injector()
-    assert "displaced" in inj.inject(0.0, 2, faults.DISPLACE, pose=(5.0, 1.0, math.pi / 2))
+    assert "displaced" in inj.inject(0.0, 2, InjectFault.Request.DISPLACE, pose=(5.0, 1.0, math.pi / 2))
     assert plant.pose[1].tolist() == [5.0, 1.0, math.pi / 2]
-    inj.inject(0.0, 1, faults.SLIP_BURST, value=0.05, duration=0.5)
+    inj.inject(0.0, 1, InjectFault.Request.SLIP_BURST, value=0.05, duration=0.5)
     assert plant.faults.slip_extra[0] == 0.05
-    inj.inject(0.0, 1, faults.DROP_COMMANDS, value=1.0)
-    inj.inject(0.0, 2, faults.DELAY_COMMANDS, value=2.0)
+    inj.inject(0.0, 1, InjectFault.Request.DROP_COMMANDS, value=1.0)
+    inj.inject(0.0, 2, InjectFault.Request.DELAY_COMMANDS, value=2.0)
     assert inj.radios[1].drop == 1.0 and inj.radios[2].delay == 2.0
     inj.tick(0.5)
     assert plant.faults.slip_extra[0] == 0.0 and inj.radios[1].drop == 1.0
-    inj.inject(1.0, 1, faults.CLEAR)
+    inj.inject(1.0, 1, InjectFault.Request.CLEAR)
     assert inj.radios[1].drop == 0.0
 
 
 @pytest.mark.parametrize("kw,text", [
-    ({"barrel_id": 9, "kind": faults.MOTOR_POWER_CUT}, "barrel_id 9 is not simulated"),
+    ({"barrel_id": 9, "kind": InjectFault.Request.MOTOR_POWER_CUT}, "barrel_id 9 is not simulated"),
     ({"barrel_id": 1, "kind": 42}, "kind 42 unknown"),
-    ({"barrel_id": 1, "kind": faults.WHEEL_FREEZE, "wheel": 2}, "wheel must be 0 (left) or 1 (right)"),
-    ({"barrel_id": 1, "kind": faults.DROP_COMMANDS, "value": 1.5}, "must be in [0, 1]"),
-    ({"barrel_id": 1, "kind": faults.DELAY_COMMANDS, "value": math.nan}, "delay, s"),
-    ({"barrel_id": 1, "kind": faults.SLIP_BURST, "value": -1.0}, "must be > 0"),
-    ({"barrel_id": 1, "kind": faults.MOTOR_POWER_CUT, "duration": -1.0}, "duration must be"),
-    ({"barrel_id": 1, "kind": faults.DISPLACE, "pose": (math.inf, 0, 0)}, "pose must be finite"),
+    ({"barrel_id": 1, "kind": InjectFault.Request.WHEEL_FREEZE, "wheel": 2}, "wheel must be 0 (left) or 1 (right)"),
+    ({"barrel_id": 1, "kind": InjectFault.Request.DROP_COMMANDS, "value": 1.5}, "must be in [0, 1]"),
+    ({"barrel_id": 1, "kind": InjectFault.Request.DELAY_COMMANDS, "value": math.nan}, "delay, s"),
+    ({"barrel_id": 1, "kind": InjectFault.Request.SLIP_BURST, "value": -1.0}, "must be > 0"),
+    ({"barrel_id": 1, "kind": InjectFault.Request.MOTOR_POWER_CUT, "duration": -1.0}, "duration must be"),
+    ({"barrel_id": 1, "kind": InjectFault.Request.DISPLACE, "pose": (math.inf, 0, 0)}, "pose must be finite"),
 ])
 def test_invalid_fault_requests_change_nothing(kw, text):
     plant, inj = _injector()

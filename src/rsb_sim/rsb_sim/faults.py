@@ -1,7 +1,7 @@
 """Fault injection into the simulator : motor power cut, frozen wheel, slip burst, displacement, radio loss and delay.
 
 ROS-free; sim_node's /sim/inject_fault service calls FaultInjector.inject and its clock calls
-tick. A fault with a duration ends by itself; CLEAR ends every fault of a barrel.
+tick. A fault with a duration ends by itself; InjectFault.Request.CLEAR ends every fault of a barrel.
 """
 from __future__ import annotations
 
@@ -9,18 +9,19 @@ import math
 from dataclasses import dataclass
 from functools import partial
 
-# rsb_msgs/srv/InjectFault kinds (a test keeps them equal).
-MOTOR_POWER_CUT, WHEEL_FREEZE, SLIP_BURST, DISPLACE, DROP_COMMANDS, DELAY_COMMANDS, CLEAR = range(1, 8)
-NAMES = {MOTOR_POWER_CUT: "motor power cut", WHEEL_FREEZE: "wheel frozen", SLIP_BURST: "slip burst",
-         DISPLACE: "displaced", DROP_COMMANDS: "radio drops commands", DELAY_COMMANDS: "radio delays commands",
-         CLEAR: "clear"}
+from rsb_msgs.srv import InjectFault
+
+_K = InjectFault.Request   # the fault kinds of rsb_msgs/srv/InjectFault
+NAMES = {_K.MOTOR_POWER_CUT: "motor power cut", _K.WHEEL_FREEZE: "wheel frozen", _K.SLIP_BURST: "slip burst",
+         _K.DISPLACE: "displaced", _K.DROP_COMMANDS: "radio drops commands",
+         _K.DELAY_COMMANDS: "radio delays commands", _K.CLEAR: "clear"}
 
 
 # kind -> (RadioLink attribute, valid value, the rule as said when not, what is done)
 _RADIO_FAULTS = {
-    DROP_COMMANDS: ("drop", lambda v: 0.0 <= v <= 1.0, "value (fraction of commands dropped) must be in [0, 1]",
+    _K.DROP_COMMANDS: ("drop", lambda v: 0.0 <= v <= 1.0, "value (fraction of commands dropped) must be in [0, 1]",
                     "radio drops {:.0%} of commands"),
-    DELAY_COMMANDS: ("delay", lambda v: v >= 0.0, "value (delay, s) must be a finite number >= 0",
+    _K.DELAY_COMMANDS: ("delay", lambda v: v >= 0.0, "value (delay, s) must be a finite number >= 0",
                      "radio delays commands by {:g} s"),
 }
 
@@ -59,35 +60,35 @@ class FaultInjector:
             raise FaultError(f"duration must be a finite number >= 0 s, got {duration}")
         k = self.index[barrel_id]
         f, radio = self.plant.faults, self.radios.get(barrel_id)
-        if kind == CLEAR:
+        if kind == _K.CLEAR:
             ended = [a for a in self.active if a.barrel_id == barrel_id]
             for a in ended:
                 self._end(a)
             return f"barrel {barrel_id}: cleared {len(ended)} fault(s)"
-        if kind == DISPLACE:
+        if kind == _K.DISPLACE:
             if not all(math.isfinite(v) for v in pose):
                 raise FaultError(f"pose must be finite, got {tuple(pose)}")
             old = tuple(float(v) for v in self.plant.pose[k])
             self.plant.displace(k, pose)
             return (f"barrel {barrel_id} displaced from ({old[0]:.2f}, {old[1]:.2f}, {old[2]:.2f}) "
                     f"to ({pose[0]:.2f}, {pose[1]:.2f}, {pose[2]:.2f})")
-        if kind == MOTOR_POWER_CUT:
+        if kind == _K.MOTOR_POWER_CUT:
             f.motor_off[k] = True
             undo = partial(f.motor_off.__setitem__, k, False)
             text = f"barrel {barrel_id}: motor power cut"
-        elif kind == WHEEL_FREEZE:
+        elif kind == _K.WHEEL_FREEZE:
             if wheel not in (0, 1):
                 raise FaultError(f"wheel must be 0 (left) or 1 (right), got {wheel}")
             f.wheel_frozen[k, wheel] = True
             undo = partial(f.wheel_frozen.__setitem__, (k, wheel), False)
             text = f"barrel {barrel_id}: {'left' if wheel == 0 else 'right'} wheel frozen"
-        elif kind == SLIP_BURST:
+        elif kind == _K.SLIP_BURST:
             if not (math.isfinite(value) and value > 0):
                 raise FaultError(f"value (slip, m per sqrt(m)) must be > 0, got {value}")
             f.slip_extra[k] += value
             undo = partial(_less_slip, f.slip_extra, k, value)
             text = f"barrel {barrel_id}: slip burst of {value:g} m/sqrt(m)"
-        else:  # DROP_COMMANDS or DELAY_COMMANDS: the radio link's loss fraction or delay
+        else:  # _K.DROP_COMMANDS or _K.DELAY_COMMANDS: the radio link's loss fraction or delay
             attr, valid, rule, done = _RADIO_FAULTS[kind]
             if not (math.isfinite(value) and valid(value)):
                 raise FaultError(f"{rule}, got {value}")
