@@ -36,7 +36,7 @@ from rsb_common.ros_adapter import (
 )
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat
 
-from .broadcast import Link
+from .command_link import Link
 from .deployment import DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
 from .localization import DetectorParams, Localizer
 from .planner import config_for, plan_document, plan_scenario, with_targets
