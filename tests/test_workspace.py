@@ -86,8 +86,9 @@ def test_ament_python_layout(pkg):
                                   "rsb_barrel": "barrel_node"}[pkg]).exists()
 
 
-def test_readme_topic_table_is_the_code_table():
-    assert topics.markdown_table() in (REPO / "README.md").read_text()
+def test_documented_topic_table_is_the_code_table():
+    """docs/interfaces.md carries the table rsb_common.topics generates, unchanged."""
+    assert topics.markdown_table() in (REPO / "docs" / "interfaces.md").read_text()
 
 
 def test_dds_profile_is_loopback_only():

@@ -7,21 +7,17 @@ import numpy as np
 import pytest
 
 from rsb_barrel.dead_reckoning import DeadReckoning
-from rsb_barrel.trajectory import (
+from rsb_barrel.trajectory import cubic_time_law, thesis_waypoints, waypoints, wheel_setpoints
+from rsb_common.geometry import to_map_frame, to_robot_frame
+from rsb_common.paths import (
     Arc,
     Cubic,
     Parabola,
     SingularPath,
     TargetAtStart,
     UnreachableHeading,
-    cubic_time_law,
     parabola_length,
-    plan_path,
-    thesis_waypoints,
-    to_map,
-    to_robot_frame,
-    waypoints,
-    wheel_setpoints,
+    plan_local_path,
 )
 
 
@@ -57,12 +53,12 @@ def test_thesis_iteration_error_below_0_7_percent():
 
 
 def test_singular_target_abeam():
-    """No parabola (or cubic) abeam (thesis 4.3.2); plan_path takes the arc there instead."""
+    """No parabola (or cubic) abeam (thesis 4.3.2); plan_local_path takes the arc there instead."""
     with pytest.raises(SingularPath, match="abeam"):
         Parabola.to(0.01, 1.0)
     with pytest.raises(SingularPath, match="abeam"):
         Cubic.to(0.01, 1.0, 0.5)
-    assert isinstance(plan_path(0.01, 1.0), Arc)
+    assert isinstance(plan_local_path(0.01, 1.0), Arc)
 
 
 def test_wheel_setpoints_reproduce_the_path_by_dead_reckoning():
@@ -73,7 +69,7 @@ def test_wheel_setpoints_reproduce_the_path_by_dead_reckoning():
     sp = wheel_setpoints(p, s, 0.1, 0.4)
     dr = DeadReckoning(0.1, 0.4, start)
     dr.update(0.0, 0.0)
-    for (left, right), want in zip(sp, to_map(start, w), strict=False):
+    for (left, right), want in zip(sp, to_map_frame(start, w), strict=False):
         dr.update(left, right)
         assert (dr.x, dr.y) == pytest.approx(want[:2], abs=2e-4)
     assert (dr.x, dr.y) == pytest.approx((3.0, 0.5), abs=1e-4)
@@ -139,7 +135,7 @@ def test_cubic_rejects_headings_it_cannot_meet(target, heading_deg, shown):
         Cubic.to(*target, math.radians(heading_deg))
     assert f"({target[0]:.3f}, {target[1]:.3f})" in str(exc.value) and isinstance(exc.value, ValueError)
     with pytest.raises(UnreachableHeading):
-        plan_path(*target, math.radians(heading_deg))
+        plan_local_path(*target, math.radians(heading_deg))
 
 
 ARC_TARGETS = [(0.0, 1.0), (0.0, -1.0), (0.0, 0.3), (0.03, 0.8), (-0.03, 0.8), (0.03, -0.5), (-0.03, -0.5)]
@@ -186,18 +182,18 @@ def test_arc_near_abeam_tends_to_the_semicircle():
 
 
 def test_plan_path_chooses_parabola_cubic_or_arc():
-    assert isinstance(plan_path(1.0, 1.0), Parabola)
-    assert isinstance(plan_path(1.0, 1.0, 0.3), Cubic)
-    back = plan_path(-1.0, 0.5)
+    assert isinstance(plan_local_path(1.0, 1.0), Parabola)
+    assert isinstance(plan_local_path(1.0, 1.0, 0.3), Cubic)
+    back = plan_local_path(-1.0, 0.5)
     assert isinstance(back, Parabola) and back.direction == -1.0
-    back = plan_path(-1.0, 0.5, -0.2)
+    back = plan_local_path(-1.0, 0.5, -0.2)
     assert isinstance(back, Cubic) and back.direction == -1.0
     for target in [(0.0, 1.0), (0.0, -1.0), (0.03, 0.8), (-0.049, -1.0), (0.04, 0.0)]:
-        assert isinstance(plan_path(*target), Arc), target
-    assert isinstance(plan_path(0.05, 1.0), Parabola)                    # the tolerance boundary
-    assert isinstance(plan_path(0.03, 0.8, singular_tolerance=0.02), Parabola)
-    assert plan_path(1.0, 1.0) == Parabola.to(1.0, 1.0)
-    assert plan_path(1.0, 1.0, 0.3) == Cubic.to(1.0, 1.0, 0.3)
+        assert isinstance(plan_local_path(*target), Arc), target
+    assert isinstance(plan_local_path(0.05, 1.0), Parabola)                    # the tolerance boundary
+    assert isinstance(plan_local_path(0.03, 0.8, singular_tolerance=0.02), Parabola)
+    assert plan_local_path(1.0, 1.0) == Parabola.to(1.0, 1.0)
+    assert plan_local_path(1.0, 1.0, 0.3) == Cubic.to(1.0, 1.0, 0.3)
 
 
 @pytest.mark.parametrize("args,exc,text", [
@@ -211,7 +207,7 @@ def test_plan_path_chooses_parabola_cubic_or_arc():
 ])
 def test_plan_path_errors_name_the_values(args, exc, text):
     with pytest.raises(exc, match=text):
-        plan_path(*args)
+        plan_local_path(*args)
     assert issubclass(exc, ValueError)
 
 
@@ -234,14 +230,14 @@ def _ahead(start, rx, ry):
 def test_cubic_and_arc_wheel_setpoints_reproduce_the_path_by_dead_reckoning(start, r_target, rpsi_f, kind):
     """Dead reckoning (eq. 4-13 ... 4-15) of the planned wheel angles lands on every waypoint, backwards too."""
     target = _ahead(start, *r_target)
-    p = plan_path(*to_robot_frame(start, target), rpsi_f)
+    p = plan_local_path(*to_robot_frame(start, target), rpsi_f)
     assert isinstance(p, kind) and p.direction == (-1.0 if r_target[0] < 0 else 1.0)
     w, s = waypoints(p, 5.0, 0.01)
     sp = wheel_setpoints(p, s, 0.1, 0.4)
     dr = DeadReckoning(0.1, 0.4, start)
     dr.update(0.0, 0.0)
     tol = 1e-9 if kind is Arc else 2e-4          # an arc is exactly what dead reckoning integrates
-    for (left, right), want in zip(sp, to_map(start, w), strict=True):
+    for (left, right), want in zip(sp, to_map_frame(start, w), strict=True):
         dr.update(left, right)
         assert (dr.x, dr.y) == pytest.approx(want[:2], abs=tol)
         assert math.remainder(dr.yaw - want[2], math.tau) == pytest.approx(0.0, abs=tol)

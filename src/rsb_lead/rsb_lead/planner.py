@@ -14,7 +14,7 @@ from rsb_common.scenario import Scenario
 
 from . import formation
 from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
-from .global_paths import NoPath, plan_path
+from .global_paths import NoPath, plan_global_path
 from .plan_validation import validate
 
 
@@ -28,7 +28,8 @@ class PlanResult:
 
 def config_for(scenario: Scenario, **override) -> PlannerConfig:
     base = PlannerConfig(max_speed=scenario.robot.max_speed, safety_distance=scenario.robot.safety_distance,
-                         radius=scenario.robot.radius, laser_pose=tuple(scenario.laser.pose),
+                         radius=scenario.robot.radius, track_width=scenario.robot.track_width,
+                         laser_pose=tuple(scenario.laser.pose),
                          laser_resolution=math.radians(scenario.laser.resolution_deg),
                          laser_max_range=scenario.laser.max_range)
     return replace(base, **override)
@@ -58,7 +59,7 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
     for a, i in enumerate(ids):
         for b, p in enumerate(points):
             try:
-                path = plan_path(i, starts[i], p, scenario.world.work_area, track_width=cfg.track_width)
+                path = plan_global_path(i, starts[i], p, scenario.world.work_area, track_width=cfg.track_width)
             except NoPath:
                 continue
             # the time its outer wheel needs at the cubic law's mean speed (not rounded to periods: with
@@ -95,7 +96,7 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
         paths = {}
         for i in sorted(starts):
             target = targets.get(i, starts[i][:2])             # a barrel without a target stays
-            paths[i] = plan_path(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+            paths[i] = plan_global_path(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
         try:
             plan = plan_velocities(paths, cfg)
             break
@@ -110,7 +111,7 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
 
 
 def plan_document(result: PlanResult, dt: float = 0.1) -> dict:
-    """The JSON of `rsb plan` (issue 5 item 4)."""
+    """The JSON of `rsb plan`."""
     samples = result.plan.sample(dt)
     v = result.validation
     return {"barrels": [{"id": i, "target": list(result.targets.get(i, samples[i][0, 1:3])),

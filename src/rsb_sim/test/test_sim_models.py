@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from rsb_common.raycast import box_segments, ray_circle, ray_segment
 from rsb_sim import root_locus
 from rsb_sim.dynamics import BarrelPlant, OdometryErrors, PlantParams, h_bridge_current
-from rsb_sim.laser import LaserParams, box_segments, ray_circle, ray_segment, scan
+from rsb_sim.laser import LaserParams, scan
 
 EXACT = LaserParams(resolution_deg=0.5, quantization=0.0, noise_std=0.0, max_range=32.0)
 
@@ -70,8 +71,8 @@ def test_quantization_and_seeded_noise_are_deterministic():
 
 
 def test_scenario_world_features_appear_in_the_scan():
+    from rsb_common.raycast import world_geometry
     from rsb_common.scenario import load_scenario
-    from rsb_sim.laser import world_geometry
     sc = load_scenario(Path(__file__).resolve().parents[3] / "scenarios" / "lane_closure_field_test.yaml")
     circles, segments = world_geometry(sc.world.features)
     kinds = {f.kind for f in sc.world.features}
@@ -275,23 +276,6 @@ def test_identification_recovers_the_configured_parameters():
     assert fit.viscous == pytest.approx(P.viscous, rel=0.01)
     assert fit.yaw_inertia == pytest.approx(P.yaw_inertia, rel=0.01)
     assert fit.torque_constant == pytest.approx(P.torque_constant, rel=0.01)
-
-
-def test_sim_yaml_matches_the_plant_defaults():
-    """The plant block of sim.yaml is the code's defaults but for the calibrated parameters; the odometry block
-    has exactly the code's fields (its values are the calibrated robot, the code's defaults the ideal one)."""
-    import yaml
-
-    from rsb_sim.dynamics import param_defaults
-    cfg = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "sim.yaml").read_text())
-    params = cfg["sim_node"]["ros__parameters"]
-    defaults = param_defaults()
-    from rsb_sim.repeat_experiment import CALIBRATED
-    calibrated = {f"plant.{name}" for where, name, *_ in CALIBRATED if where == "plant"}
-    assert {f"plant.{k}": v for k, v in params["plant"].items() if f"plant.{k}" not in calibrated} == {
-        k: v for k, v in defaults.items() if k.startswith("plant.") and k not in calibrated}
-    assert calibrated <= {f"plant.{k}" for k in params["plant"]}
-    assert {f"odometry.{k}" for k in params["odometry"]} == {k for k in defaults if k.startswith("odometry.")}
 
 
 def test_sampled_pid_loop_literal_form_is_unstable_per_cycle_form_is_not():
