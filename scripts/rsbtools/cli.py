@@ -38,7 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", help="scenario YAML file")
     r.add_argument("--bag", required=True, help="bag directory to create (must not exist)")
     r.add_argument("--barrels", type=int, default=None, help="use the first N barrels (default: all)")
-    r.add_argument("--duration", type=float, default=None, help="sim seconds (default: scenario's, else 20)")
+    r.add_argument("--duration", type=float, default=None, help="sim seconds at most (default: the scenario's; without one the run ends 3 s after "
+                        "the deployment does, within a cap from the plan's makespan: see rsbtools/runend.py)")
     r.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     r.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the simulation (default 1)")
     r.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
@@ -47,7 +48,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="the lead does not deploy (plumbing runs); without it the run ends when the deployment "
                         "does and exits 0 only if it completed")
     r.add_argument("--stay", action="store_true",
-                   help="run on to --duration after the deployment ends (for operator commands: rsb lead ...)")
+                   help="run on to --duration after the deployment ends (for operator commands: rsb lead ...); "
+                        "without a duration, until Ctrl-C")
 
     p = sub.add_parser("play", help="republish a bag with its original timing")
     p.add_argument("bag")
@@ -114,7 +116,8 @@ def _demo(args) -> int:
 
 def _test(extra) -> int:
     import subprocess
-    cmd = [sys.executable, "-m", "pytest", str(paths.REPO / "tests"), *extra]
+    # No path given: pytest.ini's testpaths (every test); given paths or node ids: only those.
+    cmd = [sys.executable, "-m", "pytest", *extra]
     return subprocess.call(cmd, cwd=paths.REPO)
 
 

@@ -1,10 +1,10 @@
 """`rsb run`: start sim, lead, N barrels and the recorder as separate processes, supervise them, stop them all.
 
-Order of a run: pre-flight checks (nothing is started if one fails) -> lease a ROS_DOMAIN_ID ->
-start every process with the loopback DDS environment -> wait until every node and every
-recorder subscription is in the ROS graph -> call /sim/start (sim time begins at 0) -> run
-until `duration` seconds of sim time -> stop the sim, then lead and barrels, then the recorder
-(SIGINT, SIGTERM, SIGKILL by PID) -> print a summary.
+Order of a run (the steps of Supervisor): preflight (nothing is started if a check fails) ->
+lease_domain (a free ROS_DOMAIN_ID) -> start_children (every process with the loopback DDS
+environment) -> wait_ready (every node and every recorder subscription in the ROS graph) ->
+start_sim (/sim/start: sim time begins at 0) -> watch (until the run's end in sim time) -> stop
+(the sim, then lead and barrels, then the recorder: SIGINT, SIGTERM, SIGKILL by PID).
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ from pathlib import Path
 from . import paths, rosenv
 from .procs import Child, stop_all
 from .recorder import READY_SERVICE
+from .runend import ABSOLUTE_LIMIT_S, RunEnd
 
-DEFAULT_DURATION = 20.0
 STARTUP_TIMEOUT = 90.0     # s wall, for every node and the recorder to appear in the graph
 STALL_TIMEOUT = 15.0       # s wall without a /clock message while running
 
@@ -34,7 +34,7 @@ class RunConfig:
     scenario_path: Path
     bag: Path
     barrel_ids: list
-    duration: float
+    duration: float | None       # s of sim time at most; None: until the deployment ends (runend.RunEnd)
     storage: str = "mcap"
     real_time_factor: float = 1.0
     domain_id: int | None = None
@@ -58,6 +58,7 @@ class RunResult:
     returncodes: dict = field(default_factory=dict)
     pids: dict = field(default_factory=dict)
     deployment: dict | None = None   # the lead's last /lead/state
+    ended_by: str = ""               # why the run ended (RunEnd.why)
 
 
 def _writable_dir_for(path: Path) -> Path | None:
@@ -84,9 +85,9 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
             sc = sc.with_barrel_count(barrels)
         except ScenarioError as exc:
             raise RunError(f"--barrels: {exc}") from None
-    dur = duration if duration is not None else (sc.duration or DEFAULT_DURATION)
-    if not dur > 0 or dur != dur:
-        raise RunError(f"--duration must be > 0 s, got {dur}")
+    dur = duration if duration is not None else sc.duration
+    if dur is not None and (not dur > 0 or dur != dur or dur > ABSOLUTE_LIMIT_S):
+        raise RunError(f"--duration must be > 0 s and <= {ABSOLUTE_LIMIT_S:g} s, got {dur}")
     if not real_time_factor >= 0:
         raise RunError(f"--rtf must be >= 0 (0 = lock-step, as fast as the barrels keep up), got {real_time_factor}")
     if storage not in ("mcap", "sqlite3"):
@@ -102,7 +103,7 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
         rosenv.dds_profile()
     except rosenv.EnvError as exc:
         raise RunError(str(exc)) from None
-    return RunConfig(Path(scenario).absolute(), bag_path, sc.barrel_ids(), float(dur), storage,
+    return RunConfig(Path(scenario).absolute(), bag_path, sc.barrel_ids(), None if dur is None else float(dur), storage,
                      float(real_time_factor), domain_id, echo, sc.name)
 
 
@@ -133,149 +134,211 @@ class Interrupted(RunError):
     """Ctrl-C or SIGTERM reached the supervisor; every child was stopped in order."""
 
 
-def run(cfg: RunConfig, log=print) -> RunResult:
-    """Execute a validated run; raises RunError on failure after stopping every child."""
-    lease = rosenv.DomainLease(cfg.domain_id)
-    cfg.log_dir.mkdir(parents=True, exist_ok=True)
-    env = rosenv.enter(cfg.log_dir, lease.domain_id)
-    children: list[Child] = []
-    t0 = time.monotonic()
-    sim_t = 0.0
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+def write_json_atomic(path: Path, doc) -> None:
+    """Write doc as JSON so a reader sees either no file or the whole file (temp file in the same folder, then rename)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)
 
-    def interrupt(signum, frame):
-        raise Interrupted(f"interrupted by {signal.Signals(signum).name}")
 
-    for s in previous:
-        signal.signal(s, interrupt)
-    import rclpy
-    from rclpy.node import Node
-    from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import String
-    from std_srvs.srv import Trigger
+class Supervisor:
+    """One run of the graph, in named steps: preflight (done by `preflight`) -> lease_domain ->
+    start_children -> wait_ready -> start_sim -> watch -> stop. `execute` runs them in that order and
+    always ends with `stop`, which stops every child it started."""
 
-    from rsb_common import topics
-    from rsb_common.ros_adapter import qos_profile
+    def __init__(self, cfg: RunConfig, log=print):
+        self.cfg, self.log = cfg, log
+        self.children: list[Child] = []
+        self.lease = None
+        self.env = None
+        self.context = None
+        self.node = None
+        self.executor = None
+        self.clock = {"t": None, "wall": time.monotonic()}
+        self.lead_state = {"doc": None}
+        self.end = RunEnd(len(cfg.barrel_ids), cfg.duration, cfg.idle, cfg.stay)
+        self.sim_t = 0.0
+        self.t0 = time.monotonic()
+        self.result: RunResult | None = None
 
-    failure = None
-    result = RunResult(cfg, lease.domain_id, 0.0, 0.0)
-    context = rclpy.Context()
-    try:
-        log(f"[rsb run] domain {lease.domain_id}, barrels {cfg.barrel_ids}, {cfg.duration:g} s sim time, "
-            f"bag {cfg.bag} ({cfg.storage}), logs {cfg.log_dir}")
+    # -- steps ---------------------------------------------------------------------------------
+    def lease_domain(self) -> None:
+        """Hold a free ROS_DOMAIN_ID for the run and give this process the run's ROS environment."""
+        self.lease = rosenv.DomainLease(self.cfg.domain_id)
+        self.cfg.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = rosenv.enter(self.cfg.log_dir, self.lease.domain_id)
+        self.result = RunResult(self.cfg, self.lease.domain_id, 0.0, 0.0)
+
+    def start_children(self) -> None:
+        """Start recorder, barrels, lead and sim; write run.json for tools that watch the run from outside."""
+        cfg = self.cfg
+        length = f"{cfg.duration:g} s sim time" if cfg.duration is not None else \
+            "until the deployment ends" if not (cfg.idle or cfg.stay) else "until Ctrl-C"
+        self.log(f"[rsb run] domain {self.lease.domain_id}, barrels {cfg.barrel_ids}, {length}, "
+                 f"bag {cfg.bag} ({cfg.storage}), logs {cfg.log_dir}")
         for name, argv in _commands(cfg):
-            children.append(Child(name, argv, env, cfg.log_dir, echo=cfg.echo))
-        result.pids = {c.name: c.pid for c in children}
-        # For tools and tests that watch a run from outside (domain to join, PIDs to inspect).
-        (cfg.log_dir / "run.json").write_text(json.dumps(
-            {"domain_id": lease.domain_id, "pids": result.pids, "bag": str(cfg.bag), "scenario": str(cfg.scenario_path),
-             "barrel_ids": cfg.barrel_ids, "supervisor_pid": os.getpid()}, indent=1))
-        rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        sup = Node("rsb_supervisor", context=context)
-        clock = {"t": None, "wall": time.monotonic()}
+            self.children.append(Child(name, argv, self.env, cfg.log_dir, echo=cfg.echo))
+        self.result.pids = {c.name: c.pid for c in self.children}
+        write_json_atomic(cfg.log_dir / "run.json", {
+            "domain_id": self.lease.domain_id, "pids": self.result.pids, "bag": str(cfg.bag),
+            "scenario": str(cfg.scenario_path), "barrel_ids": cfg.barrel_ids, "supervisor_pid": os.getpid()})
+
+    def _open_node(self) -> None:
+        import rclpy
+        from rclpy.node import Node
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+
+        from rsb_common import topics
+        from rsb_common.ros_adapter import qos_profile
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = Node("rsb_supervisor", context=self.context)
 
         def on_clock(msg):
-            clock["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
-            clock["wall"] = time.monotonic()
-
-        sup.create_subscription(Clock, topics.CLOCK, on_clock, qos_profile("reliable"))
-        lead_state = {"doc": None, "end": None}
+            self.clock["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
+            self.clock["wall"] = time.monotonic()
 
         def on_state(msg):
-            lead_state["doc"] = json.loads(msg.data)
+            self.lead_state["doc"] = json.loads(msg.data)
 
-        sup.create_subscription(String, topics.LEAD_STATE, on_state, qos_profile("latched"))
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(sup)
+        def on_plan(msg):
+            doc = json.loads(msg.data)
+            self.end.on_plan(doc["t0"], doc["makespan_s"])
 
-        def check_children():
-            for c in children:
-                if not c.alive:
-                    raise RunError(f"{c.name} exited with code {c.poll()} during the run; "
-                                   f"last lines:\n{c.tail()}")
+        self.node.create_subscription(Clock, topics.CLOCK, on_clock, qos_profile("reliable"))
+        self.node.create_subscription(String, topics.LEAD_STATE, on_state, qos_profile("latched"))
+        self.node.create_subscription(String, topics.LEAD_PLAN, on_plan, qos_profile("latched"))
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
 
-        expected_nodes = {name for name, _ in _commands(cfg)}
-        recorded = {t.name for t in topics.topic_table(cfg.barrel_ids)}
+    def check_children(self) -> None:
+        for c in self.children:
+            if not c.alive:
+                raise RunError(f"{c.name} exited with code {c.poll()} during the run; last lines:\n{c.tail()}")
+
+    def _call(self, service: str):
+        from std_srvs.srv import Trigger
+        client = self.node.create_client(Trigger, service)
+        if not client.wait_for_service(timeout_sec=30.0):
+            raise RunError(f"{service} not available")
+        fut = client.call_async(Trigger.Request())
+        while not fut.done():
+            self.executor.spin_once(timeout_sec=0.1)
+            self.check_children()
+        self.node.destroy_client(client)
+        return fut.result()
+
+    def wait_ready(self) -> None:
+        """Every node in the ROS graph, then every recorder subscription matched (a graph check, not a sleep)."""
+        from rsb_common import topics
+        self._open_node()
+        expected_nodes = {name for name, _ in _commands(self.cfg)}
+        recorded = {t.name for t in topics.topic_table(self.cfg.barrel_ids)}
         deadline = time.monotonic() + STARTUP_TIMEOUT
         while True:
-            executor.spin_once(timeout_sec=0.1)
-            check_children()
-            names = {n for n, _ in sup.get_node_names_and_namespaces()}
+            self.executor.spin_once(timeout_sec=0.1)
+            self.check_children()
+            names = {n for n, _ in self.node.get_node_names_and_namespaces()}
             if expected_nodes <= names:
-                subs = {t for t, _ in sup.get_subscriber_names_and_types_by_node("rsb_recorder", "/")}
+                subs = {t for t, _ in self.node.get_subscriber_names_and_types_by_node("rsb_recorder", "/")}
                 if recorded <= subs:
                     break
             if time.monotonic() > deadline:
                 raise RunError(f"not ready after {STARTUP_TIMEOUT:.0f} s: missing nodes "
                                f"{sorted(expected_nodes - names)}")
-        def call(service: str) -> Trigger.Response:
-            client = sup.create_client(Trigger, service)
-            if not client.wait_for_service(timeout_sec=30.0):
-                raise RunError(f"{service} not available")
-            fut = client.call_async(Trigger.Request())
-            while not fut.done():
-                executor.spin_once(timeout_sec=0.1)
-                check_children()
-            sup.destroy_client(client)
-            return fut.result()
-
         # The recorder is ready when each of its subscriptions has matched its publisher.
-        while not (answer := call(READY_SERVICE)).success:
+        while not (answer := self._call(READY_SERVICE)).success:
             if time.monotonic() > deadline:
                 raise RunError(f"recorder not ready after {STARTUP_TIMEOUT:.0f} s: {answer.message}")
-            time.sleep(0.1)
-        log(f"[rsb run] all {len(expected_nodes)} nodes up and matched after {time.monotonic() - t0:.1f} s; "
-            "starting sim time")
-        call(topics.SIM_START_SERVICE)
-        t_start = time.monotonic()
-        clock["wall"] = t_start
-        while clock["t"] is None or clock["t"] < cfg.duration:
-            executor.spin_once(timeout_sec=0.1)
-            check_children()
+            self.executor.spin_once(timeout_sec=0.1)
+        self.log(f"[rsb run] all {len(expected_nodes)} nodes up and matched after {time.monotonic() - self.t0:.1f} s; "
+                 "starting sim time")
+
+    def start_sim(self) -> None:
+        from rsb_common import topics
+        self._call(topics.SIM_START_SERVICE)
+        self.t_start = time.monotonic()
+        self.clock["wall"] = self.t_start
+
+    def watch(self) -> None:
+        """Spin until the run's end in sim time (RunEnd: the duration, or the deployment's end plus a tail, or a cap)."""
+        clock, end = self.clock, self.end
+        while not end.due(clock["t"]):
+            self.executor.spin_once(timeout_sec=0.1)
+            self.check_children()
             if time.monotonic() - clock["wall"] > STALL_TIMEOUT:
                 raise RunError(f"no /clock for {STALL_TIMEOUT:.0f} s (sim time {clock['t']})")
-            doc = lead_state["doc"]
-            if not cfg.idle and doc and doc["phase"] in ("done", "failed", "stopped") and lead_state["end"] is None \
-                    and lead_state.get("logged") != doc["time"]:
-                lead_state["logged"] = doc["time"]
-                if cfg.stay:
-                    log(f"[rsb run] deployment {doc['phase']} at {clock['t']:.1f} s sim time; running on "
-                        f"to {cfg.duration:g} s")
-                    continue
-                lead_state["end"] = clock["t"]
-                log(f"[rsb run] deployment {doc['phase']} at {clock['t']:.1f} s sim time"
-                    + (f": {doc['reason']}" if doc.get("reason") else "") + "; stopping in 3 s")
-            if lead_state["end"] is not None and clock["t"] >= lead_state["end"] + 3.0:
-                break
-        result.deployment = lead_state["doc"]
-        sim_t = clock["t"]
-        log(f"[rsb run] reached {sim_t:.2f} s sim time in {time.monotonic() - t_start:.1f} s wall; stopping")
-        executor.shutdown()
-        sup.destroy_node()
-    except RunError as exc:
-        failure = exc
-    finally:
-        # Ignore further Ctrl-C while stopping: the order below matters for a complete bag.
-        for s in previous:
-            signal.signal(s, signal.SIG_IGN)
-        by_name = {c.name: c for c in children}
-        groups = [["sim_node"], ["lead_node"] + [f"barrel_{i}" for i in cfg.barrel_ids], ["rsb_recorder"]]
+            doc = self.lead_state["doc"]
+            if doc and clock["t"] is not None:
+                line = end.on_state(doc["phase"], clock["t"], key=doc["time"], reason=doc.get("reason", ""))
+                if line:
+                    self.log(f"[rsb run] {line}")
+        self.result.deployment = self.lead_state["doc"]
+        self.result.ended_by = end.why()
+        self.sim_t = clock["t"]
+        self.log(f"[rsb run] reached {self.sim_t:.2f} s sim time in {time.monotonic() - self.t_start:.1f} s wall "
+                 f"({self.result.ended_by}); stopping")
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+    def stop(self) -> None:
+        """Stop the sim, then lead and barrels, then the recorder (which closes the bag); free the domain."""
+        import rclpy
+        by_name = {c.name: c for c in self.children}
+        groups = [["sim_node"], ["lead_node"] + [f"barrel_{i}" for i in self.cfg.barrel_ids], ["rsb_recorder"]]
         for g in groups:
-            result.endings.update(stop_all([by_name[n] for n in g if n in by_name],
-                                           sigint_wait=10.0 if g == ["rsb_recorder"] else 5.0))
-        result.returncodes = {c.name: c.proc.returncode for c in children}
-        rclpy.try_shutdown(context=context)
-        lease.release()
-        for s, h in previous.items():
-            signal.signal(s, h)
-    result.wall_s, result.sim_s = time.monotonic() - t0, sim_t
-    if failure is not None:
-        raise failure
-    bad = {n: rc for n, rc in result.returncodes.items() if rc not in (0, None)}
-    if bad:
-        tails = "".join(f"\n--- last lines of {n}.log ---\n{by_name[n].tail()}" for n in bad)
-        raise RunError(f"processes ended with errors: {bad}; logs in {cfg.log_dir}{tails}")
-    return result
+            self.result.endings.update(stop_all([by_name[n] for n in g if n in by_name],
+                                                sigint_wait=10.0 if g == ["rsb_recorder"] else 5.0))
+        self.result.returncodes = {c.name: c.proc.returncode for c in self.children}
+        if self.context is not None:
+            rclpy.try_shutdown(context=self.context)
+        self.lease.release()
+
+    # -- the whole run ---------------------------------------------------------------------------
+    def execute(self) -> RunResult:
+        """Run every step; raises RunError on failure after stopping every child."""
+        previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+        def interrupt(signum, frame):
+            raise Interrupted(f"interrupted by {signal.Signals(signum).name}")
+
+        self.lease_domain()
+        for s in previous:
+            signal.signal(s, interrupt)
+        failure = None
+        try:
+            self.start_children()
+            self.wait_ready()
+            self.start_sim()
+            self.watch()
+        except RunError as exc:
+            failure = exc
+        finally:
+            # Ignore further Ctrl-C while stopping: the order matters for a complete bag.
+            for s in previous:
+                signal.signal(s, signal.SIG_IGN)
+            try:
+                self.stop()
+            finally:
+                for s, h in previous.items():
+                    signal.signal(s, h)
+        result = self.result
+        result.wall_s, result.sim_s = time.monotonic() - self.t0, self.sim_t
+        if failure is not None:
+            raise failure
+        bad = {n: rc for n, rc in result.returncodes.items() if rc not in (0, None)}
+        if bad:
+            by_name = {c.name: c for c in self.children}
+            tails = "".join(f"\n--- last lines of {n}.log ---\n{by_name[n].tail()}" for n in bad)
+            raise RunError(f"processes ended with errors: {bad}; logs in {self.cfg.log_dir}{tails}")
+        return result
+
+
+def run(cfg: RunConfig, log=print) -> RunResult:
+    """Execute a validated run (see Supervisor); raises RunError on failure after stopping every child."""
+    return Supervisor(cfg, log).execute()
 
 
 def format_result(r: RunResult) -> str:
@@ -311,7 +374,7 @@ def main_run(args) -> int:
     dep = result.deployment or {"phase": "unknown", "reason": "no state from the lead"}
     if dep["phase"] != "done":
         print(f"rsb run: deployment not completed: {dep['phase']}" + (f" ({dep['reason']})" if dep.get("reason") else "")
-              + f" after {result.sim_s:.1f} s sim time", file=sys.stderr)
+              + f" after {result.sim_s:.1f} s sim time ({result.ended_by})", file=sys.stderr)
         return 1
     print(f"deployment completed: final fixes within tolerance ({', '.join(f'{k}: {v * 100:.1f} cm' for k, v in dep['final_errors_m'].items())})")
     return 0
