@@ -23,6 +23,8 @@ from rsbtools import paths, rosenv
 
 from runhelpers import publish_until
 
+pytestmark = pytest.mark.graph
+
 
 def _start(tmp_path, ros_domain, name, exe, *args):
     env = rosenv.ros_env(tmp_path / name, ros_domain)

@@ -1,29 +1,43 @@
-"""Issue 5: the chapter-6.3 field test through the real graph (sim, lead and five barrel nodes as processes, recorded),
-judged from the bag alone by `rsb analyze` against the thesis's figures: max deviation from the path <= 23 cm, max
-final error <= 11 cm, no collision, no barrel out of the work area, the safety distance kept."""
+"""The chapter-6.3 field test through the real graph (sim, lead and five barrel nodes as processes, recorded),
+judged from the bag alone by `rsb analyze` against the project's own figures (the thesis's are 23 / 11 cm): max
+deviation from the path <= 12 cm, max final error <= 5 cm, no collision, no barrel out of the work area, the safety
+distance kept."""
 from __future__ import annotations
 
 import json
+
+import pytest
 
 from rsb_common.scenario import load_scenario
 
 from conftest import REPO, rsb
 
 SCENARIO = REPO / "scenarios" / "lane_closure_field_test.yaml"
+MAX_DEVIATION_M = 0.12       # the project's goal (README results); the thesis measured 0.23 m
+MAX_FINAL_ERROR_M = 0.05     # the lead's final_tolerance; the thesis measured 0.11 m
+
+pytestmark = pytest.mark.graph
 
 
-def test_field_test_through_the_graph_meets_the_thesis(tmp_path):
+def test_field_test_through_the_graph_meets_the_goals(tmp_path):
+    """Run without --duration on a scenario without a `duration` key: the run ends when the deployment does."""
+    scenario = tmp_path / "field_test_no_duration.yaml"
+    scenario.write_text("".join(line for line in SCENARIO.read_text().splitlines(True)
+                                if not line.startswith("duration:")))
+    assert load_scenario(scenario).duration is None
     bag = tmp_path / "bag"
-    run = rsb("run", SCENARIO, "--bag", bag, "--quiet", timeout=400)
+    run = rsb("run", scenario, "--bag", bag, "--quiet", timeout=400)
     assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-3000:])
+    assert "until the deployment ends" in run.stdout
+    assert "(deployment done); stopping" in run.stdout
     assert "deployment completed" in run.stdout
     out = tmp_path / "analysis.json"
     ana = rsb("analyze", bag, "--json", out, "--report", tmp_path / "report", check=True)
     f = json.loads(out.read_text())
     print(ana.stdout)
     assert f["phase"] == "done"
-    assert f["max_deviation_m"] <= 0.23, f
-    assert f["max_final_error_m"] <= 0.11, f
+    assert f["max_deviation_m"] <= MAX_DEVIATION_M, f
+    assert f["max_final_error_m"] <= MAX_FINAL_ERROR_M, f
     assert f["collisions"] == 0 and f["work_area_violations"] == 0, f
     assert f["min_separation_m"] >= load_scenario(SCENARIO).robot.safety_distance, f
     assert f["completion_time_s"] >= f["lower_bound_s"] > 0
@@ -36,7 +50,6 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
     import math
     import subprocess
     import sys
-    import time
 
     from rsb_common import topics
 
@@ -49,12 +62,11 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
                             stderr=subprocess.PIPE, text=True, cwd=REPO)
     info = wait_for_json(tmp_path / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    for line in proc.stdout:
+    for line in proc.stdout:         # the supervisor has seen the lead's state: done
         if "deployment done" in line:
             break
     else:
         raise AssertionError(proc.communicate())
-    time.sleep(1.0)
     call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=60)
     assert call.returncode == 0 and "retrieval started" in call.stdout, (call.stdout, call.stderr)
     out, err = proc.communicate(timeout=300)

@@ -22,6 +22,8 @@ from runhelpers import SCENARIO, bag_messages, start_run, wait_for_json
 BARRELS = 3
 DURATION = 4.0
 
+pytestmark = pytest.mark.graph
+
 
 class RunWatcher(threading.Thread):
     """Samples the sockets of every process of a run while it is going."""

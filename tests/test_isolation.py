@@ -9,6 +9,8 @@ from rsb_common import topics
 
 from runhelpers import bag_messages, start_run, wait_for_json
 
+pytestmark = pytest.mark.graph
+
 
 def _topic_names(context, domain_timeout=20.0, want=None):
     """Topic names seen in a domain by a probe node, after `want` appears (or the timeout)."""

@@ -19,8 +19,9 @@ from conftest import REPO, RSB
 
 SUBNET = ("10.213.77.1", "10.213.77.2")
 
-pytestmark = pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None,
-                                reason="needs root and iproute2 to create network namespaces")
+pytestmark = [pytest.mark.graph,
+              pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None,
+                                 reason="needs root and iproute2 to create network namespaces")]
 
 
 def ip(*args, check=True):

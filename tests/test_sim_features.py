@@ -124,6 +124,7 @@ def test_invalid_fault_requests_change_nothing(kw, text):
 
 # -- live: the same features through the running graph --------------------------------------
 
+@pytest.mark.graph
 def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     """A lock-step run (--rtf 0) with an idle lead; the test sends barrel 2's commands through the radio model.
     Barrel 2 acknowledges a HOLD; then the radio drops every command to it (it acknowledges nothing more);

@@ -62,6 +62,7 @@ def test_child_output_is_streamed_to_its_log(tmp_path):
 SIGNAL_NODES = Path(__file__).with_name("signal_nodes.py")
 
 
+@pytest.mark.graph
 def test_sigint_while_a_node_converts_messages_is_a_clean_stop(tmp_path, rclpy_context):
     """CI saw sim_node exit 1 on stop: with rclpy's own handlers SIGINT raised KeyboardInterrupt inside a
     message's __init__ called from rclpy's C take, which came out as RuntimeError "Unable to convert call
@@ -98,6 +99,7 @@ def test_sigint_while_a_node_converts_messages_is_a_clean_stop(tmp_path, rclpy_c
         node.destroy_node()
 
 
+@pytest.mark.graph
 def test_second_signal_stops_a_node_stuck_in_a_callback(tmp_path, ros_domain):
     """The first SIGINT waits for the callback to finish; the supervisor's SIGTERM after it acts at once."""
     c = Child("stuck", [sys.executable, SIGNAL_NODES, "stuck"], dict(os.environ), tmp_path, echo=False)
@@ -121,6 +123,7 @@ def _start_and_wait_ready(tmp_path, *extra):
     return proc, bag, info
 
 
+@pytest.mark.graph
 def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
     proc, bag, info = _start_and_wait_ready(tmp_path, "--barrels", 2)
     time.sleep(1.0)                 # let some sim time pass so the bag has content
@@ -134,6 +137,7 @@ def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
     assert "topics:" in out
 
 
+@pytest.mark.graph
 def test_crashed_node_stops_the_run(tmp_path):
     proc, bag, info = _start_and_wait_ready(tmp_path, "--barrels", 2)
     os.kill(info["pids"]["barrel_2"], signal.SIGKILL)
@@ -143,6 +147,7 @@ def test_crashed_node_stops_the_run(tmp_path):
     assert pids_alive(info["pids"].values()) == []
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("sig", [signal.SIGTERM])
 def test_sigterm_to_supervisor_is_an_orderly_stop(tmp_path, sig):
     proc, bag, info = _start_and_wait_ready(tmp_path, "--barrels", 1)
