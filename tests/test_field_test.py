@@ -59,8 +59,9 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
     assert call.returncode == 0 and "retrieval started" in call.stdout, (call.stdout, call.stderr)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
-    import json
-    phases = [json.loads(m.data)["phase"] for _, _, m in bag_messages(bag, topics.LEAD_STATE)]
+    from rsb_lead.lead_interfaces import phase_name
+    states = [phase_name(m.phase) for _, _, m in bag_messages(bag, topics.LEAD_STATE)]
+    phases = [p for k, p in enumerate(states) if k == 0 or p != states[k - 1]]      # the transitions
     assert phases.count("done") == 2 and phases.count("identify") == 1, phases
     last = None
     for _, _, msg in bag_messages(bag, topics.GROUND_TRUTH):

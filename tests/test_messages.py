@@ -10,7 +10,17 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from rsb_barrel import command_check as cc
 from rsb_common import integrity
-from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, PlanarPose, WheelCommand, WheelState
+from rsb_msgs.msg import (
+    BarrelCommand,
+    BarrelProgress,
+    BarrelStatus,
+    Heartbeat,
+    LeadState,
+    PlanarPose,
+    WheelCommand,
+    WheelState,
+)
+from rsb_msgs.msg import Plan as PlanMsg
 from rsbtools.bag import msg_dir, typestore
 
 
@@ -33,11 +43,44 @@ def _status() -> BarrelStatus:
     return s
 
 
+def _lead_state() -> LeadState:
+    msg = LeadState(phase=LeadState.PHASE_EXECUTE, reason="", run_enable=True, has_plan=True, max_deviation=0.042)
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = 31, 250_000_000, "map"
+    msg.plan_start.sec = 20
+    msg.barrels = [BarrelProgress(barrel_id=1, fix=PlanarPose(x=1.0, y=-2.0, yaw=0.5), fix_age=0.03, progress=0.4,
+                                  deviation=0.02, final_error=0.01, barrel_state=BarrelStatus.STATE_MOVING,
+                                  fault_flags=0, last_reject_reason=BarrelStatus.REJECT_STALE_SEQ,
+                                  last_reject_detail="seq 3 older than 4"),
+                   BarrelProgress(barrel_id=2, fix=PlanarPose(x=3.0, y=4.0, yaw=-1.0), fix_age=1.5, progress=1.0,
+                                  deviation=0.1, final_error=0.03, barrel_state=BarrelStatus.STATE_HOLDING)]
+    return msg
+
+
+def _plan() -> PlanMsg:
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    msg = PlanMsg(barrel_ids=[1, 2], period=5.0, time_law=BarrelCommand.TIME_LAW_TRAPEZOID, makespan=35.0,
+                  lower_bound=21.5, plan_time=3.9, combinations_tried=4, priority_first=[2], priority_second=[1],
+                  min_separation=0.83, in_work_area=True, visibility_ok=True, speed_ok=False)
+    msg.header.stamp.sec, msg.header.frame_id = 20, "map"
+    for i in (1, 2):
+        path = Path()
+        path.header.frame_id = "map"
+        for k in range(3):
+            ps = PoseStamped()
+            ps.header.stamp.sec, ps.header.stamp.nanosec = 20, k * 100_000_000
+            ps.pose.position.x, ps.pose.position.y, ps.pose.orientation.w = float(i), 0.1 * k, 1.0
+            path.poses.append(ps)
+        msg.paths.append(path)
+        msg.targets.append(PlanarPose(x=float(i), y=0.2, yaw=0.0))
+    return msg
+
+
 def _samples():
     hb = integrity.seal_heartbeat(Heartbeat(counter=77, run_enable=True))
     ws = WheelState(barrel_id=2, left_counts=-1234, right_counts=98765, counts_per_revolution=2000,
                     left_angle=-3.877, right_angle=310.27)
-    return [_command(), _status(), hb, WheelCommand(barrel_id=5, left=-15, right=15), ws]
+    return [_command(), _status(), hb, WheelCommand(barrel_id=5, left=-15, right=15), ws, _lead_state(), _plan()]
 
 
 @pytest.mark.parametrize("msg", _samples(), ids=lambda m: type(m).__name__)
@@ -61,7 +104,8 @@ def test_rosbags_type_hash_matches_rosidl():
     so bags written with rosbags carry the type hashes ROS tools expect."""
     ts = typestore()
     names = [f.stem for f in msg_dir().glob("*.msg")]
-    assert set(names) >= {"BarrelCommand", "BarrelStatus", "Heartbeat", "WheelCommand", "WheelState", "PlanarPose"}
+    assert set(names) >= {"BarrelCommand", "BarrelStatus", "Heartbeat", "WheelCommand", "WheelState", "PlanarPose",
+                          "LeadState", "BarrelProgress", "Plan"}
     for name in names:
         generated = json.loads((msg_dir() / f"{name}.json").read_text())["type_hashes"]
         expected = {h["type_name"]: h["hash_string"] for h in generated}[f"rsb_msgs/msg/{name}"]

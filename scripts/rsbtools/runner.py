@@ -151,11 +151,12 @@ def run(cfg: RunConfig, log=print) -> RunResult:
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import String
     from std_srvs.srv import Trigger
 
     from rsb_common import topics
     from rsb_common.ros_adapter import qos_profile
+    from rsb_lead.lead_interfaces import state_summary
+    from rsb_msgs.msg import LeadState
 
     failure = None
     result = RunResult(cfg, lease.domain_id, 0.0, 0.0)
@@ -182,9 +183,9 @@ def run(cfg: RunConfig, log=print) -> RunResult:
         lead_state = {"doc": None, "end": None}
 
         def on_state(msg):
-            lead_state["doc"] = json.loads(msg.data)
+            lead_state["doc"] = state_summary(msg)
 
-        sup.create_subscription(String, topics.LEAD_STATE, on_state, qos_profile("latched"))
+        sup.create_subscription(LeadState, topics.LEAD_STATE, on_state, qos_profile("latched"))
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(sup)
 

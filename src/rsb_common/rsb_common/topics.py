@@ -34,8 +34,9 @@ LEAD_PLAN = "/lead/plan"
 LEAD_STATE = "/lead/state"
 LEAD_FIXES = "/lead/fixes"
 LEAD_MARKERS = "/lead/markers"
-LEAD_DEPLOY_SERVICE = "/lead/deploy"
-LEAD_RETRIEVE_SERVICE = "/lead/retrieve"
+LEAD_DEPLOY_ACTION = "/lead/deploy"          # rsb_msgs/action/Deploy: deploy, retrieve or given targets
+LEAD_STOP_SERVICE = "/lead/stop"             # std_srvs/Trigger: global stop, run-enable off at once
+LEAD_RESUME_SERVICE = "/lead/resume"         # std_srvs/Trigger: re-arm (run-enable off for a pulse, then on)
 
 MAP_FRAME = "map"
 LASER_FRAME = "laser"
@@ -91,10 +92,12 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
                   "10 Hz (heartbeat_rate)", "heartbeat", 10.0),
         TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "lead_node, sim_node", "operator",
                   "1 Hz from each publisher", "reliable", 2.0),
-        TopicSpec(LEAD_PLAN, "std_msgs/msg/String", "lead_node", "analysis, operator",
-                  "on every new plan: the JSON of `rsb plan`, with the plan's start time", "latched", None),
-        TopicSpec(LEAD_STATE, "std_msgs/msg/String", "lead_node", "scripts/rsb run, operator",
-                  "on every phase change: JSON {phase, reason, time, ...}", "latched", None),
+        TopicSpec(LEAD_PLAN, "rsb_msgs/msg/Plan", "lead_node", "analysis, operator",
+                  "on every new plan: per barrel a nav_msgs/Path stamped t0 + planned time, targets, makespan, "
+                  "lower bound, validation", "latched", None),
+        TopicSpec(LEAD_STATE, "rsb_msgs/msg/LeadState", "lead_node", "scripts/rsb run, operator, analysis",
+                  "on every phase change and at diagnostics_rate (1 Hz): phase, reason, run-enable, "
+                  "per-barrel progress", "latched", None),
         TopicSpec(LEAD_FIXES, "geometry_msgs/msg/PoseArray", "lead_node", "analysis",
                   "every scan: the laser fixes, one pose per barrel in ascending id order (NaN: not seen)",
                   "reliable", 37.5),

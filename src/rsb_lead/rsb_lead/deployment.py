@@ -26,15 +26,18 @@ import numpy as np
 from rsb_barrel.command_check import MODE_HOLD, MODE_MOVE, MODE_TURN_IN_PLACE
 from rsb_barrel.local_controller import FAULT_DISCREPANCY, FAULT_WHEEL_STATE_STALE
 from rsb_common import time_law
+from rsb_msgs.msg import LeadState
 
+from .lead_interfaces import PHASE_NAMES
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
 from .work_area import inside_or_near
 
 # Barrel faults that stop the whole team (BarrelStatus.FAULT_*, kept equal by a test).
 STOP_FAULTS = FAULT_DISCREPANCY | FAULT_WHEEL_STATE_STALE
 
-IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (
-    "identify", "plan", "execute", "correct", "done", "failed", "stopped", "idle")
+# Phase names of the LeadState.PHASE_* codes (lead_interfaces.PHASE_NAMES: the one mapping).
+IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (PHASE_NAMES[getattr(LeadState, f"PHASE_{n}")] for n in (
+    "IDENTIFY", "PLAN", "EXECUTE", "CORRECT", "DONE", "FAILED", "STOPPED", "IDLE"))
 
 
 @dataclass(frozen=True)
@@ -355,6 +358,22 @@ class Deployment:
             k = self._sample_index(now)
             return {i: tuple(self.samples[i][k, 1:3]) for i in self.ids}
         return {i: tr.fix for i, tr in self.tracks.items() if tr.fix is not None}
+
+    def progress(self, now: float) -> dict:
+        """id -> (share of its planned motion elapsed 0..1, distance of its latest fix to the plan at now in m);
+        (0, NaN) without a plan, NaN deviation without a fix."""
+        if self.plan is None or self.t0 is None or self.samples is None:
+            return {i: (0.0, math.nan) for i in self.ids}
+        k = self._sample_index(now)
+        out = {}
+        for i in self.ids:
+            bp, tr = self.plan.plan.barrels[i], self.tracks[i]
+            span = bp.completion_periods * bp.period
+            frac = 1.0 if span <= 0 else min(1.0, max(0.0, (now - self.t0) / span))
+            want = self.samples[i][k, 1:3]
+            dev = math.hypot(tr.fix[0] - want[0], tr.fix[1] - want[1]) if tr.fix is not None else math.nan
+            out[i] = (frac, dev)
+        return out
 
     def _reversing(self, i: int, now: float) -> bool:
         if self.plan is None or self.phase != EXECUTE:

@@ -3,22 +3,24 @@
 Thin rclpy adapter around rsb_lead.localization (Localizer), rsb_lead.deployment (Deployment:
 identify, plan, execute, correct), rsb_lead.planner (in a worker thread: planning takes seconds
 and the heartbeat must not wait) and rsb_lead.broadcast (sequence numbers, acknowledgements,
-retransmission). Operator interface (std_srvs/Trigger): /lead/deploy (the scenario's goal),
-/lead/retrieve (back to the start poses), /lead/stop and /lead/resume (heartbeat run-enable).
-A deployment that stops (deviation, a barrel lost from view, a barrel's fault) turns run-enable off.
+retransmission). Operator interface: the rsb_msgs/Deploy action on /lead/deploy (the scenario's goal,
+back to the start poses, or given targets; feedback while it runs; cancel = a controlled stop) and the
+std_srvs/Trigger services /lead/stop and /lead/resume (heartbeat run-enable, at once). The lead publishes
+rsb_msgs/LeadState and rsb_msgs/Plan (latched). A deployment that stops (deviation, a barrel lost from view,
+a barrel's fault) turns run-enable off. Every goal check and every plan runs in the worker thread; the
+executor that sends the heartbeat only polls their futures.
 """
 from __future__ import annotations
 
-import json
 import math
 from concurrent.futures import ThreadPoolExecutor
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseArray
 from nav_msgs.msg import Odometry
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -34,12 +36,17 @@ from rsb_common.ros_adapter import (
     run_node,
     scenario_from_params,
 )
-from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat
+from rsb_msgs.action import Deploy
+from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, LeadState
+from rsb_msgs.msg import Plan as PlanMsg
 
 from .broadcast import Link
 from .deployment import DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
+from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_message, state_message
 from .localization import DetectorParams, Localizer
-from .planner import config_for, plan_document, plan_scenario, with_targets
+from .planner import choose_targets, config_for, plan_scenario, with_targets
+
+FEEDBACK_PERIOD = 0.5     # s of lead time between Deploy feedback messages (and on every phase change)
 
 
 class LeadNode(Node):
@@ -71,8 +78,8 @@ class LeadNode(Node):
         rel = qos_profile("reliable")
         self.hb_pub = self.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, rel)
-        self.plan_pub = self.create_publisher(String, topics.LEAD_PLAN, qos_profile("latched"))
-        self.state_pub = self.create_publisher(String, topics.LEAD_STATE, qos_profile("latched"))
+        self.plan_pub = self.create_publisher(PlanMsg, topics.LEAD_PLAN, qos_profile("latched"))
+        self.state_pub = self.create_publisher(LeadState, topics.LEAD_STATE, qos_profile("latched"))
         self.fix_pub = self.create_publisher(PoseArray, topics.LEAD_FIXES, rel)
         self.marker_pub = self.create_publisher(MarkerArray, topics.LEAD_MARKERS, rel)
         self.cmd_pubs = {i: self.create_publisher(BarrelCommand, p["command_topic_prefix"]
@@ -82,10 +89,12 @@ class LeadNode(Node):
                                      lambda m, i=i: self._on_status(i, m), rel)
             self.create_subscription(Odometry, topics.barrel_topic(i, "odom"), lambda m, i=i: self._on_odom(i, m), rel)
         self.create_subscription(LaserScan, topics.SCAN, self._on_scan, qos_profile("sensor"))
-        self.create_service(Trigger, "/lead/stop", self._on_stop)
-        self.create_service(Trigger, "/lead/resume", self._on_resume)
-        self.create_service(Trigger, topics.LEAD_DEPLOY_SERVICE, self._on_deploy)
-        self.create_service(Trigger, topics.LEAD_RETRIEVE_SERVICE, self._on_retrieve)
+        self.create_service(Trigger, topics.LEAD_STOP_SERVICE, self._on_stop)
+        self.create_service(Trigger, topics.LEAD_RESUME_SERVICE, self._on_resume)
+        self._starting = None            # (future of the goal check in the worker, targets, what) until it answers
+        self._goal = None                # the Deploy goal in progress (ServerGoalHandle), None when idle
+        self.deploy_server = ActionServer(self, Deploy, topics.LEAD_DEPLOY_ACTION, self._execute_goal,
+                                          goal_callback=self._on_goal, cancel_callback=self._on_cancel)
         self.create_timer(1.0 / p["heartbeat_rate"], self._heartbeat)
         self.create_timer(0.1, self._tick)
         self.create_timer(min(p["ack_timeout"], p["command_period"]) / 4.0, self._retransmit)
@@ -151,24 +160,48 @@ class LeadNode(Node):
         response.success, response.message = True, f"run-enable on in {self.p['reenable_pulse']} s"
         return response
 
-    def _start(self, targets, what: str):
-        if self.deployment.phase not in (IDLE, DONE, FAILED, STOPPED):
-            return False, f"a deployment is running ({self.deployment.phase})"
+    def _busy(self) -> str:
+        """Why a new deployment cannot start now ('' if it can)."""
+        if self._goal is not None or self._starting is not None:
+            return "a goal is in progress"
+        if self.deployment.phase not in (IDLE, *ENDED):
+            return f"a deployment is running ({self.deployment.phase})"
+        return ""
+
+    def _request_start(self, targets, what: str) -> str:
+        """Check the goal in the worker, then (_poll_start, on the tick) start the deployment; '' if submitted."""
+        busy = self._busy()
+        if busy:
+            return busy
+        self._starting = (self.pool.submit(self._goal_problem, targets), targets, what)
+        return ""
+
+    def _poll_start(self, now: float) -> None:
+        if self._starting is None or not self._starting[0].done():
+            return
+        fut, targets, what = self._starting
+        self._starting = None
+        try:
+            problem = fut.result()
+        except Exception as exc:  # noqa: BLE001 - a check that crashed is a goal that cannot be planned
+            problem = f"the goal check failed: {type(exc).__name__}: {exc}"
         old = self.deployment
         self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(targets), self.scenario.world.work_area)
-        problem = self._goal_problem(targets)
         if problem:
-            self.deployment.start(self._now())
-            self.deployment._fail(self._now(), problem)        # checked before any barrel moves
-            return False, problem
-        known = old.tracks if old.phase in (DONE, FAILED, STOPPED) else None   # no identification again
-        self.deployment.start(self._now(), known)
-        return True, f"{what} started"
+            self.deployment.start(now)
+            self.deployment._fail(now, problem)        # checked before any barrel moves
+            return
+        known = old.tracks if old.phase in ENDED else None   # no identification again
+        self.deployment.start(now, known)
+        self.get_logger().info(f"{what} started")
 
     def _goal_problem(self, targets) -> str:
-        """Why the goal cannot be planned, checked before any barrel is commanded ('' if it can)."""
-        from .planner import choose_targets
+        """Why the goal cannot be planned, checked before any barrel is commanded ('' if it can). Runs in the
+        worker thread."""
         if targets is not None:
+            unknown = sorted(set(targets) - set(self.ids))
+            if unknown:
+                return f"the goal cannot be planned: targets for barrels {unknown} that this lead does not command"
             return ""
         try:
             choose_targets(self.scenario, self.planner_cfg)
@@ -176,13 +209,98 @@ class LeadNode(Node):
             return f"the goal cannot be planned: {exc}"
         return ""
 
-    def _on_deploy(self, request, response):
-        response.success, response.message = self._start(None, "deployment")
-        return response
+    # -- the Deploy action -------------------------------------------------------------------
+    def _goal_targets(self, goal):
+        """(targets {id: (x, y)} or None for the scenario's goal, what) of a Deploy goal; ValueError if malformed."""
+        if goal.kind == Deploy.Goal.KIND_DEPLOY:
+            return None, "deployment"
+        if goal.kind == Deploy.Goal.KIND_RETRIEVE:
+            return {b.id: tuple(b.pose[:2]) for b in self.scenario.barrels}, "retrieval"
+        if goal.kind == Deploy.Goal.KIND_TARGETS:
+            if len(goal.target_ids) != len(goal.targets) or not goal.targets:
+                raise ValueError(f"KIND_TARGETS needs as many targets as target_ids, got {len(goal.targets)} "
+                                 f"and {len(goal.target_ids)}")
+            pts = {int(i): (float(t.x), float(t.y)) for i, t in zip(goal.target_ids, goal.targets, strict=True)}
+            if not all(math.isfinite(v) for xy in pts.values() for v in xy):
+                raise ValueError("a target is not finite")
+            return pts, "deployment to the given targets"
+        raise ValueError(f"unknown goal kind {goal.kind} (Deploy.Goal.KIND_DEPLOY, KIND_RETRIEVE or KIND_TARGETS)")
 
-    def _on_retrieve(self, request, response):
-        response.success, response.message = self._start({b.id: b.pose[:2] for b in self.scenario.barrels}, "retrieval")
-        return response
+    def _on_goal(self, goal) -> GoalResponse:
+        busy = self._busy()
+        if busy:
+            self.get_logger().warn(f"Deploy goal rejected: {busy}")
+            return GoalResponse.REJECT
+        try:
+            self._goal_targets(goal)
+        except ValueError as exc:
+            self.get_logger().warn(f"Deploy goal rejected: {exc}")
+            return GoalResponse.REJECT
+        self._goal = True                # reserved until _execute_goal takes it over
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        return CancelResponse.ACCEPT
+
+    async def _execute_goal(self, goal_handle):
+        """One Deploy goal: check it in the worker, run the deployment, send feedback, end with the figures. A
+        coroutine: between its steps the executor runs the heartbeat and everything else."""
+        self._goal = goal_handle
+        accepted = self._now()
+        result = Deploy.Result()
+        try:
+            targets, what = self._goal_targets(goal_handle.request)
+            self._goal = None                            # _request_start checks that nothing is in progress
+            why = self._request_start(targets, what)
+            self._goal = goal_handle
+            if why:
+                return self._finish(goal_handle, result, accepted, why)
+            while self._starting is not None:            # the goal check runs in the worker; _tick starts it
+                await _next_cycle()
+            sent_at, sent_phase = -math.inf, None
+            while self.deployment.phase not in ENDED:
+                if goal_handle.is_cancel_requested:
+                    self.global_stop("the operator cancelled the goal")
+                    continue
+                now = self._now()
+                if now - sent_at >= FEEDBACK_PERIOD or sent_phase != self.deployment.phase:
+                    sent_at, sent_phase = now, self.deployment.phase
+                    goal_handle.publish_feedback(self._feedback(accepted, now))
+                await _next_cycle()
+            return self._finish(goal_handle, result, accepted, None)
+        finally:
+            self._goal = None
+
+    def _feedback(self, accepted: float, now: float) -> Deploy.Feedback:
+        d = self.deployment
+        fb = Deploy.Feedback(phase=PHASE_CODES[d.phase], reason=d.reason, elapsed=float(now - accepted),
+                             makespan=float(d.plan.plan.makespan) if d.plan is not None else 0.0)
+        fb.barrels = barrel_progress(d, now, self.status)
+        return fb
+
+    def _finish(self, goal_handle, result, accepted: float, refused: str | None):
+        """Fill the result with the field figures, end the goal (succeed, canceled or abort) and return it."""
+        d = self.deployment
+        now = self._now()
+        result.phase = PHASE_CODES[FAILED] if refused else PHASE_CODES[d.phase]
+        result.reason = refused or d.reason
+        result.success = refused is None and d.phase == DONE
+        result.duration = float(now - accepted)
+        result.makespan = float(d.plan.plan.makespan) if d.plan is not None and not refused else 0.0
+        result.max_deviation = float(d.max_deviation)
+        result.barrel_ids = list(self.ids)
+        result.final_errors = [float(d.final_errors.get(i, math.nan)) for i in self.ids]
+        placed = [e for e in result.final_errors if not math.isnan(e)]
+        result.max_final_error = max(placed) if placed else math.nan
+        if result.success:
+            goal_handle.succeed()
+        elif goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        self.get_logger().info(f"Deploy goal ended: {d.phase if not refused else 'refused'}"
+                               + (f" ({result.reason})" if result.reason else ""))
+        return result
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_status(self, i: int, msg: BarrelStatus) -> None:
@@ -221,9 +339,10 @@ class LeadNode(Node):
         now = self._now()
         if self._autostart and now > 0.0:
             self._autostart = False
-            ok, message = self._start(None, "deployment")
-            if not ok:
-                self.get_logger().error(f"deployment refused: {message}")
+            refused = self._request_start(None, "deployment")
+            if refused:
+                self.get_logger().error(f"deployment refused: {refused}")
+        self._poll_start(now)
         for cmd in self.deployment.tick(now):
             self._send(cmd)
         self._report()
@@ -255,21 +374,17 @@ class LeadNode(Node):
         for level, text in d.log:
             log_at(self.get_logger(), level, text)
         d.log.clear()
-        if d.plan is not None and self._plan_published is not d.plan:
+        if d.plan is not None and d.t0 is not None and self._plan_published is not d.plan:
             self._plan_published = d.plan
-            doc = plan_document(d.plan)
-            doc["t0"] = d.t0
-            self.plan_pub.publish(String(data=json.dumps(doc)))
+            self.plan_pub.publish(plan_message(d.plan, d.t0, frame_id=topics.MAP_FRAME))
         if self._phase_published != d.phase:
             self._publish_state()
 
     def _publish_state(self) -> None:
+        """LeadState: on every phase change and at diagnostics_rate (latched)."""
         d = self.deployment
         self._phase_published = d.phase
-        doc = {"phase": d.phase, "reason": d.reason, "time": self._now(), "max_deviation_m": d.max_deviation,
-               "final_errors_m": {str(k): v for k, v in d.final_errors.items()},
-               "plan_t0": d.t0}
-        self.state_pub.publish(String(data=json.dumps(doc)))
+        self.state_pub.publish(state_message(d, self._now(), self.run_enable, self.status, topics.MAP_FRAME))
 
     # -- monitoring output -------------------------------------------------------------------
     def _markers(self) -> None:
@@ -297,6 +412,7 @@ class LeadNode(Node):
         self.marker_pub.publish(arr)
 
     def _diagnostics(self) -> None:
+        self._publish_state()
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         d = self.deployment
@@ -328,7 +444,19 @@ class LeadNode(Node):
 
     def destroy_node(self):
         self.pool.shutdown(wait=False, cancel_futures=True)
+        self.deploy_server.destroy()
         return super().destroy_node()
+
+
+class _NextCycle:
+    """Awaitable that yields once: an rclpy executor resumes the coroutine on its next cycle."""
+
+    def __await__(self):
+        yield
+
+
+def _next_cycle() -> _NextCycle:
+    return _NextCycle()
 
 
 def main(args=None) -> int:

@@ -1,0 +1,145 @@
+"""The lead's typed interfaces in process: the plan and the deployment's state as rsb_msgs Plan / LeadState, through
+CDR with rclpy and rosbags, back to the same figures; the phase names and the LeadState.PHASE_* codes agree."""
+from __future__ import annotations
+
+import math
+from concurrent.futures import Future
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from rsb_common.scenario import load_scenario
+from rsb_lead import deployment as dep_mod
+from rsb_lead.deployment import DeployConfig, Deployment
+from rsb_lead.lead_interfaces import (
+    PHASE_CODES,
+    PHASE_NAMES,
+    phase_name,
+    plan_message,
+    plan_summary,
+    state_message,
+    state_summary,
+)
+from rsb_lead.planner import plan_document, plan_scenario
+from rsb_msgs.msg import BarrelStatus, LeadState
+from rsb_msgs.msg import Plan as PlanMsg
+from rsbtools.bag import typestore
+
+from conftest import REPO
+
+SCENARIO = REPO / "scenarios" / "targets_small.yaml"
+T0 = 12.3
+
+
+@pytest.fixture(scope="module")
+def planned():
+    sc = load_scenario(SCENARIO)
+    return sc, plan_scenario(sc)
+
+
+def _through_cdr(msg, name):
+    """(rclpy's decoding, rosbags' decoding) of msg's CDR bytes."""
+    raw = bytes(serialize_message(msg))
+    return deserialize_message(raw, type(msg)), typestore().deserialize_cdr(raw, f"rsb_msgs/msg/{name}")
+
+
+def test_phase_names_are_the_message_constants():
+    phases = {getattr(dep_mod, n) for n in ("IDLE", "IDENTIFY", "PLAN", "EXECUTE", "CORRECT", "DONE", "FAILED",
+                                             "STOPPED")}
+    assert set(PHASE_CODES) == phases
+    assert PHASE_CODES["done"] == LeadState.PHASE_DONE and PHASE_CODES["idle"] == LeadState.PHASE_IDLE
+    assert PHASE_CODES["stopped"] == LeadState.PHASE_STOPPED and PHASE_CODES["execute"] == LeadState.PHASE_EXECUTE
+    assert all(PHASE_NAMES[c] == n for n, c in PHASE_CODES.items()) and len(PHASE_NAMES) == 8
+    assert phase_name(200) == "unknown phase 200"
+
+
+def test_plan_message_round_trip_keeps_the_plan(planned):
+    """Paths stamped t0 + planned time, targets, makespan, lower bound, validation and priorities survive CDR in
+    rclpy and in rosbags, and agree with `rsb plan --json` (plan_document)."""
+    _, res = planned
+    msg = plan_message(res, T0)
+    doc = plan_document(res)
+    back, bagged = _through_cdr(msg, "Plan")
+    for m in (back, bagged):
+        s = plan_summary(m)
+        assert s["t0"] == pytest.approx(T0, abs=1e-9)
+        assert s["ids"] == [b["id"] for b in doc["barrels"]]
+        for b in doc["barrels"]:
+            want = np.array(b["trajectory"])
+            got = s["trajectory"][b["id"]]
+            assert got.shape == want.shape
+            assert np.allclose(got[:, :3], want[:, :3], atol=1e-5)               # t from t0, x, y
+            dyaw = np.remainder(got[:, 3] - want[:, 3] + math.pi, 2 * math.pi) - math.pi
+            assert np.abs(dyaw).max() < 1e-5
+            assert s["targets"][b["id"]] == pytest.approx(tuple(b["target"]))
+        assert s["makespan_s"] == doc["makespan_s"] == res.plan.makespan > 0
+        assert s["lower_bound_s"] == pytest.approx(doc["lower_bound_s"]) and 0 < s["lower_bound_s"] <= s["makespan_s"]
+        assert s["min_separation_m"] == pytest.approx(doc["min_separation_m"])
+        assert (s["in_work_area"], s["visibility_ok"], s["speed_ok"]) == (True, True, True)
+        assert s["combinations_tried"] == doc["combinations_tried"] >= 1
+        assert len(s["priorities"]) == len(doc["priorities"]) >= 1
+        for (first, second), p in zip(s["priorities"], doc["priorities"], strict=True):
+            assert first == p[2] and {first, second} == {p[0], p[1]}
+    stamps = [p.header.stamp for p in back.paths[0].poses]
+    assert stamps[0].sec + 1e-9 * stamps[0].nanosec == pytest.approx(T0)
+    assert back.header.frame_id == "map" and back.paths[0].header.frame_id == "map"
+    assert isinstance(back, PlanMsg)
+
+
+def _executing(sc, res, now):
+    """A Deployment that has just received this plan at time `now`, with fixes at the plan's start poses."""
+    d = Deployment(sc.barrel_ids(), DeployConfig(time_law=res.plan.config.time_law), None, None)
+    for i in d.ids:
+        d.tracks[i].fix, d.tracks[i].fix_time = tuple(res.plan.barrels[i].path.start[:2]), now
+        d.tracks[i].heading.heading = res.plan.barrels[i].path.start[2]
+    d.start(now, d.tracks)
+    fut = Future()
+    fut.set_result(res)
+    d._pending_plan = fut
+    d.tick(now)
+    assert d.phase == dep_mod.EXECUTE, d.reason
+    return d
+
+
+def test_lead_state_of_an_executing_deployment(planned):
+    sc, res = planned
+    d = _executing(sc, res, T0)
+    now = T0 + res.plan.makespan / 2
+    first = d.ids[0]
+    d.tracks[first].fix = (d.tracks[first].fix[0] + 0.3, d.tracks[first].fix[1])   # 0.3 m from its start
+    d.final_errors = {first: 0.02}
+    status = BarrelStatus(barrel_id=first, state=BarrelStatus.STATE_MOVING, fault_flags=BarrelStatus.FAULT_DISCREPANCY,
+                          last_reject_reason=BarrelStatus.REJECT_STALE_SEQ, last_reject_detail="seq 3")
+    msg = state_message(d, now, True, {first: status})
+    back, bagged = _through_cdr(msg, "LeadState")
+    assert bytes(serialize_message(back)) == bytes(serialize_message(msg))      # NaN != NaN: compare bytes
+    want = res.plan.sample(0.1)
+    k = int(round((now - T0) / 0.1))
+    for m in (back, bagged):
+        s = state_summary(m)
+        assert s["phase"] == "execute" and m.phase == LeadState.PHASE_EXECUTE
+        assert s["time"] == pytest.approx(now) and s["plan_t0"] == pytest.approx(T0) and s["run_enable"]
+        assert s["final_errors_m"] == {first: pytest.approx(0.02)}
+        assert [b.barrel_id for b in m.barrels] == d.ids
+        for b in m.barrels:
+            span = res.plan.barrels[b.barrel_id].completion_periods * res.plan.config.period
+            assert b.progress == pytest.approx(min(1.0, (now - T0) / span))
+            fx, fy = d.tracks[b.barrel_id].fix
+            assert b.deviation == pytest.approx(math.hypot(fx - want[b.barrel_id][k, 1], fy - want[b.barrel_id][k, 2]))
+            assert (b.fix.x, b.fix.y) == pytest.approx((fx, fy)) and b.fix_age == pytest.approx(now - T0)
+        one = m.barrels[0]
+        assert (one.barrel_state, one.fault_flags, one.last_reject_reason, one.last_reject_detail) == (
+            BarrelStatus.STATE_MOVING, BarrelStatus.FAULT_DISCREPANCY, BarrelStatus.REJECT_STALE_SEQ, "seq 3")
+        assert math.isnan(m.barrels[1].final_error)
+
+
+def test_lead_state_before_anything_is_known(planned):
+    sc, _ = planned
+    d = Deployment(sc.barrel_ids())
+    s = state_summary(state_message(d, 0.5, False, {}))
+    assert s == {"phase": "idle", "reason": "", "time": 0.5, "run_enable": False, "max_deviation_m": 0.0,
+                 "plan_t0": None, "final_errors_m": {}}
+    m = state_message(d, 0.5, False, {})
+    assert all(math.isnan(b.fix.x) and math.isinf(b.fix_age) and math.isnan(b.deviation) and b.progress == 0.0
+               for b in m.barrels)
