@@ -11,22 +11,22 @@ def test_a_duration_is_the_latest_end_and_the_deployment_can_end_it_earlier():
     end = RunEnd(barrels=3, duration=4.0)
     assert not end.due(3.9) and end.due(4.0) and end.why() == "duration 4 s reached"
     end = RunEnd(barrels=3, duration=100.0)
-    assert end.on_state("execute", 10.0, key=1) is None
-    line = end.on_state("done", 50.0, key=2, reason="")
+    assert end.on_state("execute", 10.0) is None
+    line = end.on_state("done", 50.0, reason="")
     assert line == "deployment done at 50.0 s sim time; stopping in 3 s"
     assert not end.due(52.9) and end.due(53.0) and end.why() == "deployment done"
     assert RunEnd(barrels=3, duration=51.0).end() == 51.0
     short = RunEnd(barrels=3, duration=51.0)
-    short.on_state("failed", 50.0, key=1)
+    short.on_state("failed", 50.0)
     assert short.end() == 51.0               # the tail never goes past the duration
 
 
 def test_without_a_duration_the_run_ends_a_tail_after_the_deployment():
     end = RunEnd(barrels=5)
     end.on_plan(t0=21.0, makespan=40.0)
-    assert "time: planner gave up; stopping" in end.on_state("failed", 70.0, key=1, reason="planner gave up")
+    assert "time: planner gave up; stopping" in end.on_state("failed", 70.0, reason="planner gave up")
     assert end.end() == 70.0 + runend.TAIL_S
-    assert end.on_state("done", 71.0, key=2) is None   # the first end counts
+    assert end.on_state("done", 71.0) is None   # the first end counts
 
 
 def test_cap_before_a_plan_is_the_identification_and_planning_allowance():
@@ -54,14 +54,15 @@ def test_idle_and_stay_without_a_duration_run_to_the_absolute_limit():
     for kw in ({"idle": True}, {"stay": True}):
         end = RunEnd(barrels=2, **kw)
         end.on_plan(t0=10.0, makespan=10.0)
-        line = end.on_state("done", 40.0, key=1)
+        line = end.on_state("done", 40.0)
         assert (line is None) if kw.get("idle") else ("running on until Ctrl-C" in line)
         assert end.end() == runend.ABSOLUTE_LIMIT_S and not end.due(1000.0)
         assert end.why() == f"absolute limit {runend.ABSOLUTE_LIMIT_S:g} s reached"
     stay = RunEnd(barrels=2, duration=110.0, stay=True)
-    assert "running on to 110 s" in stay.on_state("done", 60.0, key=1)
-    assert stay.on_state("done", 60.5, key=1) is None        # the same state again is not logged twice
-    assert stay.on_state("done", 100.0, key=2) is not None   # a second deployment (retrieval) ending is
+    assert "running on to 110 s" in stay.on_state("done", 60.0)
+    assert stay.on_state("done", 60.5) is None        # the lead repeats its state: logged once
+    assert stay.on_state("execute", 70.0) is None     # a second deployment (retrieval) ...
+    assert stay.on_state("done", 100.0) is not None   # ... ending is logged again
     assert stay.end() == 110.0
 
 

@@ -31,7 +31,7 @@ class RunEnd:
         self.plan: tuple[float, float] | None = None   # (t0, makespan) of the latest plan
         self.ended_at: float | None = None             # sim time the deployment ended (not in idle/stay runs)
         self.ended_phase: str | None = None
-        self._seen: set = set()
+        self._last_phase: str | None = None
 
     def plan_timeout(self) -> float:
         return PLAN_TIMEOUT_BASE_S + PLAN_TIMEOUT_PER_BARREL_S * self.barrels
@@ -50,11 +50,12 @@ class RunEnd:
     def on_plan(self, t0: float, makespan: float) -> None:
         self.plan = (float(t0), float(makespan))
 
-    def on_state(self, phase: str, now: float, key=None, reason: str = "") -> str | None:
-        """A state from the lead (key: its stamp, so a repeat is ignored); returns a line to log, if any."""
-        if self.idle or self.ended_at is not None or phase not in ENDED_PHASES or key in self._seen:
+    def on_state(self, phase: str, now: float, reason: str = "") -> str | None:
+        """The lead's latest state (it repeats it periodically; a deployment ends where the phase changes to done,
+        failed or stopped); returns a line to log, if any."""
+        last, self._last_phase = self._last_phase, phase
+        if self.idle or self.ended_at is not None or phase not in ENDED_PHASES or phase == last:
             return None
-        self._seen.add(key)
         if self.stay:
             until = f"to {self.duration:g} s" if self.duration is not None else \
                 f"until Ctrl-C (at most {ABSOLUTE_LIMIT_S:g} s)"

@@ -187,10 +187,11 @@ class Supervisor:
         import rclpy
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import String
 
         from rsb_common import topics
         from rsb_common.ros_adapter import qos_profile
+        from rsb_lead.lead_interfaces import from_time, state_summary
+        from rsb_msgs.msg import LeadState, Plan
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -201,15 +202,14 @@ class Supervisor:
             self.clock["wall"] = time.monotonic()
 
         def on_state(msg):
-            self.lead_state["doc"] = json.loads(msg.data)
+            self.lead_state["doc"] = state_summary(msg)
 
-        def on_plan(msg):
-            doc = json.loads(msg.data)
-            self.end.on_plan(doc["t0"], doc["makespan_s"])
+        def on_plan(msg):     # header.stamp: the plan's start t0
+            self.end.on_plan(from_time(msg.header.stamp), msg.makespan)
 
         self.node.create_subscription(Clock, topics.CLOCK, on_clock, qos_profile("reliable"))
-        self.node.create_subscription(String, topics.LEAD_STATE, on_state, qos_profile("latched"))
-        self.node.create_subscription(String, topics.LEAD_PLAN, on_plan, qos_profile("latched"))
+        self.node.create_subscription(LeadState, topics.LEAD_STATE, on_state, qos_profile("latched"))
+        self.node.create_subscription(Plan, topics.LEAD_PLAN, on_plan, qos_profile("latched"))
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -272,7 +272,7 @@ class Supervisor:
                 raise RunError(f"no /clock for {STALL_TIMEOUT:.0f} s (sim time {clock['t']})")
             doc = self.lead_state["doc"]
             if doc and clock["t"] is not None:
-                line = end.on_state(doc["phase"], clock["t"], key=doc["time"], reason=doc.get("reason", ""))
+                line = end.on_state(doc["phase"], clock["t"], reason=doc.get("reason", ""))
                 if line:
                     self.log(f"[rsb run] {line}")
         self.result.deployment = self.lead_state["doc"]
