@@ -17,13 +17,43 @@ SCENARIO = REPO / "scenarios" / "default.yaml"
 
 
 def wait_for_json(path: Path, proc, timeout=120.0):
+    """The run's run.json once it exists (the supervisor writes it atomically: it is complete when it is there)."""
     deadline = time.monotonic() + timeout
     while not path.exists():
         if proc.poll() is not None or time.monotonic() > deadline:
             return None
-        time.sleep(0.05)
-    time.sleep(0.05)
+        time.sleep(0.05)            # polling a path: no file event in the standard library
     return json.loads(path.read_text())
+
+
+def wait_for_sim_time(domain_id: int, t: float, timeout=60.0) -> float | None:
+    """Join a run's domain and wait until its /clock reaches t s of sim time; returns the time heard (None: timeout).
+    The caller must have the loopback DDS environment (the ros_domain fixture)."""
+    import os
+    assert os.environ.get("FASTDDS_DEFAULT_PROFILES_FILE"), "no loopback DDS profile in this process (ros_domain)"
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from rsb_common import topics
+    from rsb_common.ros_adapter import qos_profile
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        node = rclpy.create_node("sim_time_probe", context=ctx)
+        heard = {"t": None}
+        node.create_subscription(Clock, topics.CLOCK,
+                                 lambda m: heard.__setitem__("t", m.clock.sec + 1e-9 * m.clock.nanosec),
+                                 qos_profile("reliable"))
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + timeout
+        while (heard["t"] is None or heard["t"] < t) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        node.destroy_node()
+        return heard["t"] if heard["t"] is not None and heard["t"] >= t else None
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 def start_run(bag: Path, *extra, idle=True):

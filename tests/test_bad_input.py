@@ -12,59 +12,75 @@ from conftest import REPO, rsb
 GOOD = REPO / "scenarios" / "default.yaml"
 
 
-def _refused(tmp_path, scenario, *extra, bag=None):
+def _refused(tmp_path, scenario, *extra, bag=None, capsys=None):
+    """`rsb run` with these arguments, in process (the same parser and main_run as scripts/rsb): exit 1 with one line."""
+    from rsbtools import cli, runner
     bag = bag or tmp_path / "bag"
-    proc = rsb("run", scenario, "--bag", bag, "--duration", 1, *extra, timeout=60)
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode != 0
-    assert len(lines) == 1, proc.stderr
+    args = cli._parser().parse_args(["run", str(scenario), "--bag", str(bag), "--duration", "1", *map(str, extra)])
+    assert runner.main_run(args) == 1
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
     assert not (bag.parent / f"{bag.name}.logs").exists(), "a process was started"
-    assert "[rsb run] domain" not in proc.stdout
+    assert "[rsb run] domain" not in out
     return lines[0]
 
 
-def test_missing_scenario(tmp_path):
-    assert "file not found" in _refused(tmp_path, tmp_path / "nope.yaml")
+def test_missing_scenario_through_the_cli(tmp_path):
+    bag = tmp_path / "bag"
+    proc = rsb("run", tmp_path / "nope.yaml", "--bag", bag, "--duration", 1, timeout=60)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()] and "file not found" in proc.stderr
+    assert not (tmp_path / "bag.logs").exists() and "[rsb run] domain" not in proc.stdout
 
 
-def test_malformed_scenario(tmp_path):
+def test_missing_scenario(tmp_path, capsys):
+    assert "file not found" in _refused(tmp_path, tmp_path / "nope.yaml", capsys=capsys)
+
+
+def test_malformed_scenario(tmp_path, capsys):
     f = tmp_path / "bad.yaml"
     f.write_text("name: x\nseed: [1,\n")
-    assert "invalid YAML" in _refused(tmp_path, f)
+    assert "invalid YAML" in _refused(tmp_path, f, capsys=capsys)
 
 
-def test_unknown_key(tmp_path):
+def test_unknown_key(tmp_path, capsys):
     f = tmp_path / "extra.yaml"
     f.write_text(GOOD.read_text() + "\nspeed_limit: 3\n")
-    assert "speed_limit: unknown key" in _refused(tmp_path, f)
+    assert "speed_limit: unknown key" in _refused(tmp_path, f, capsys=capsys)
 
 
 @pytest.mark.parametrize("n,text", [(-2, "--barrels must be >= 1, got -2"), (0, "--barrels must be >= 1"),
                                     (99, "--barrels")])
-def test_bad_barrel_count(tmp_path, n, text):
-    assert text in _refused(tmp_path, GOOD, "--barrels", n)
+def test_bad_barrel_count(tmp_path, capsys, n, text):
+    assert text in _refused(tmp_path, GOOD, "--barrels", n, capsys=capsys)
 
 
-def test_unwritable_bag_path(tmp_path):
+def test_unwritable_bag_path(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
-    assert "cannot create it" in _refused(tmp_path, GOOD, bag=blocker / "bag")
+    assert "cannot create it" in _refused(tmp_path, GOOD, bag=blocker / "bag", capsys=capsys)
 
 
-def test_existing_bag_path(tmp_path):
+def test_existing_bag_path(tmp_path, capsys):
     (tmp_path / "bag").mkdir()
-    assert "already exists" in _refused(tmp_path, GOOD)
+    assert "already exists" in _refused(tmp_path, GOOD, capsys=capsys)
 
 
-def test_bad_duration(tmp_path):
-    proc = rsb("run", GOOD, "--bag", tmp_path / "bag", "--duration", -1, timeout=60)
-    assert proc.returncode != 0 and "--duration must be > 0" in proc.stderr
+def test_bad_duration(tmp_path, capsys):
+    from rsbtools import cli, runner
+    args = cli._parser().parse_args(["run", str(GOOD), "--bag", str(tmp_path / "bag"), "--duration", "-1"])
+    assert runner.main_run(args) == 1
+    assert "--duration must be > 0" in capsys.readouterr().err
 
 
-def test_missing_dds_profile_refused(tmp_path, monkeypatch):
-    proc = rsb("run", GOOD, "--bag", tmp_path / "bag", timeout=60,
-               env={**__import__("os").environ, "RSB_DDS_PROFILE": str(tmp_path / "missing.xml")})
-    assert proc.returncode != 0 and "missing" in proc.stderr and "refusing" in proc.stderr
+def test_missing_dds_profile_refused(tmp_path, capsys, monkeypatch):
+    from rsbtools import cli, runner
+    monkeypatch.setenv("RSB_DDS_PROFILE", str(tmp_path / "missing.xml"))
+    args = cli._parser().parse_args(["run", str(GOOD), "--bag", str(tmp_path / "bag")])
+    assert runner.main_run(args) == 1
+    err = capsys.readouterr().err
+    assert "missing" in err and "refusing" in err
     assert not (tmp_path / "bag.logs").exists()
 
 

@@ -21,6 +21,7 @@ from runhelpers import SCENARIO, bag_messages, start_run, wait_for_json
 
 BARRELS = 3
 DURATION = 4.0
+STEADY_FROM = 1.0      # s of sim time: rates are measured from here on
 
 pytestmark = pytest.mark.graph
 
@@ -69,25 +70,51 @@ def test_run_succeeds_and_prints_summary(recorded):
         assert f"{name}: SIGINT" in out or f"{name}: exited" in out
 
 
+def _sim_stamp(msg) -> float | None:
+    """A message's sim-time stamp: Clock's clock, a header's stamp, a MarkerArray's first marker's; else None."""
+    stamp = getattr(msg, "clock", None) or getattr(getattr(msg, "header", None), "stamp", None)
+    if stamp is None and getattr(msg, "markers", None):
+        stamp = msg.markers[0].header.stamp
+    return None if stamp is None else stamp.sec + stamp.nanosec * 1e-9
+
+
 def test_every_topic_recorded_at_its_rate(recorded):
+    """Every topic of the table is in the bag with its type; each periodic one at its nominal rate within 1 %,
+    measured exactly: (messages - 1) over the span of their sim-time stamps (a timer's stamps are its periods), from
+    STEADY_FROM s of sim time on. Before that the lead misses some of its first scans (the first scans' localization
+    is slow: 9 of the first 20 in one run), so /lead/fixes is not yet one per scan."""
     s = summarize(recorded["bag"])
     table = {t.name: t for t in topics.topic_table(range(1, BARRELS + 1))}
     got = {t.name: t for t in s["topics"]}
     assert set(got) == set(table)
+    stamps: dict[tuple, list] = {}           # (topic, publisher) -> sim-time stamps
+    for topic, _, msg in bag_messages(recorded["bag"]):
+        source = msg.status[0].hardware_id if topic == topics.DIAGNOSTICS else ""    # lead and sim each 1 Hz
+        stamps.setdefault((topic, source), []).append(_sim_stamp(msg))
     for name, spec in table.items():
         t = got[name]
         assert t.type == spec.type, name
         if spec.nominal_hz is None:
             continue                       # event driven (none happen in this run)
-        if spec.nominal_hz >= 1.0:
-            # within 15 % of the nominal count (+-2 for start and end); status also goes out on commands
-            expected = spec.nominal_hz * DURATION
-            assert abs(t.count - expected) <= 0.15 * expected + 2, (name, t.count, expected)
-        if spec.nominal_hz >= 5.0:
-            assert t.rate_hz == pytest.approx(spec.nominal_hz, rel=0.05), (name, t.rate_hz)
         if spec.nominal_hz < 1.0:
             assert t.count >= 1, name      # one command per 5 s period, the first right after start
+            continue
+        rate = 0.0
+        for (topic, source), st in stamps.items():
+            if topic != name:
+                continue
+            assert None not in st, name
+            st = sorted(t for t in st if t >= STEADY_FROM)
+            rate += (len(st) - 1) / (st[-1] - st[0])
+            assert st[-1] - st[0] >= DURATION - STEADY_FROM - 1.1, (name, source, st[0], st[-1])   # to the end
+        if name.endswith("/status"):       # 2 Hz, and once more on every accepted or rejected command
+            assert rate >= spec.nominal_hz * 0.99, (name, rate)
+        else:
+            assert rate == pytest.approx(spec.nominal_hz, rel=0.01), (name, rate)
     assert s["duration_s"] == pytest.approx(DURATION, abs=0.3)
+    scans = set(stamps[(topics.SCAN, "")])
+    assert set(stamps[(topics.LEAD_FIXES, "")]) <= scans         # a fix array per scan, stamped with the scan's
+    assert len(stamps[(topics.LEAD_FIXES, "")]) == len(set(stamps[(topics.LEAD_FIXES, "")]))
 
 
 def test_custom_messages_decode_and_make_sense(recorded):

@@ -12,19 +12,17 @@ from runhelpers import bag_messages, start_run, wait_for_json
 pytestmark = pytest.mark.graph
 
 
-def _topic_names(context, domain_timeout=20.0, want=None):
-    """Topic names seen in a domain by a probe node, after `want` appears (or the timeout)."""
+def _topic_names(context, want, domain_timeout=20.0):
+    """Topic names seen in a domain by a probe node once every topic in `want` has appeared (or the timeout)."""
     import rclpy
     node = rclpy.create_node("isolation_probe", context=context)
     deadline = time.monotonic() + domain_timeout
     names = set()
     while time.monotonic() < deadline:
         names = {n for n, _ in node.get_topic_names_and_types()}
-        if want is None or want <= names:
-            time.sleep(1.0)         # let the rest of the graph arrive too
-            names = {n for n, _ in node.get_topic_names_and_types()}
+        if want <= names:
             break
-        time.sleep(0.1)
+        time.sleep(0.1)             # polling the graph cache; discovery has no event in rclpy
     node.destroy_node()
     return names
 
@@ -44,7 +42,8 @@ def test_concurrent_runs_are_isolated(tmp_path, ros_domain):
         for key, info in (("a", info_a), ("b", info_b)):
             ctx = rclpy.Context()
             rclpy.init(context=ctx, domain_id=info["domain_id"])
-            seen[key] = _topic_names(ctx, want={topics.barrel_topic(1, "command")})
+            # every topic of the run itself: the probe has discovered that whole graph before judging what is absent
+            seen[key] = _topic_names(ctx, want={t.name for t in topics.topic_table(info["barrel_ids"])})
             rclpy.try_shutdown(context=ctx)
     finally:
         out_a, err_a = run_a.communicate(timeout=300)
@@ -57,8 +56,10 @@ def test_concurrent_runs_are_isolated(tmp_path, ros_domain):
     # No message crossed over: each bag has one monotonic clock and one heartbeat sequence.
     for bag in (bag_a, bag_b):
         clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, _, m in bag_messages(bag, topics.CLOCK)]
-        assert all(b > a for a, b in zip(clocks, clocks[1:], strict=False)), bag
-        assert len(clocks) == pytest.approx(6.0 * 100, rel=0.05)
+        steps = [b - a for a, b in zip(clocks, clocks[1:], strict=False)]
+        assert steps and all(d == pytest.approx(0.01, abs=1e-6) for d in steps), bag    # one clock, every 10 ms
+        # 100 Hz up to the 6-s duration (the sim may tick on while the supervisor stops it)
+        assert abs(sum(c <= 6.0 + 1e-6 for c in clocks) - 600) <= 1, (bag, clocks[:3])
         beats = [m.counter for _, _, m in bag_messages(bag, topics.HEARTBEAT)]
         assert beats == list(range(beats[0], beats[0] + len(beats))), bag
     assert any(bag_a.glob("*.db3")) and any(bag_b.glob("*.mcap"))

@@ -13,7 +13,7 @@ from rosbags.highlevel import AnyReader
 from rsbtools.procs import Child, stop_all
 
 from conftest import pids_alive
-from runhelpers import start_run, wait_for_json
+from runhelpers import start_run, wait_for_json, wait_for_sim_time
 
 STUBBORN = ("import signal, time\n"
             "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
@@ -124,9 +124,9 @@ def _start_and_wait_ready(tmp_path, *extra):
 
 
 @pytest.mark.graph
-def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
+def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path, ros_domain):   # ros_domain: loopback profile
     proc, bag, info = _start_and_wait_ready(tmp_path, "--barrels", 2)
-    time.sleep(1.0)                 # let some sim time pass so the bag has content
+    assert wait_for_sim_time(info["domain_id"], 1.0) is not None, "no sim time"    # the bag has content
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
