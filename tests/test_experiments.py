@@ -25,16 +25,28 @@ def test_rootlocus_experiment_json(tmp_path):
     assert "per_second" in proc.stdout and "unstable" in proc.stdout
 
 
-def test_bench_sim_prints_figures_and_json(tmp_path):
-    """Not a timing test: the benchmark runs both simulators on every size and writes its JSON."""
+SIM_SCALE = 0.05     # the benchmark's sim seconds, scaled: not a timing test, and the full one takes minutes
+
+
+def test_bench_sim_prints_figures_and_json(tmp_path, monkeypatch, capsys):
+    """Not a timing test: the benchmark (in process, each simulator run SIM_SCALE as long) runs both simulators on
+    every size and writes its JSON; our scan count is the LMS200's 37.5 Hz over the sim time."""
+    import argparse
+
+    from rsbtools import bench, bench_irsim
+    ours, peer = bench.run_ours, bench_irsim.run_irsim
+    monkeypatch.setattr(bench, "run_ours", lambda n, sim_seconds, **kw: ours(n, sim_seconds * SIM_SCALE, **kw))
+    monkeypatch.setattr(bench_irsim, "run_irsim", lambda n, sim_seconds: peer(n, max(0.01, sim_seconds * SIM_SCALE)))
     out = tmp_path / "bench.json"
-    proc = rsb("bench", "sim", "--json", out, check=True, timeout=600)
-    assert "ir-sim" in proc.stdout and "barrels" in proc.stdout
+    assert bench.BENCHES["sim"](argparse.Namespace(json=str(out))) == 0
+    stdout = capsys.readouterr().out
+    assert "ir-sim" in stdout and "barrels" in stdout
     sizes = json.loads(out.read_text())["sizes"]
     assert [s["n"] for s in sizes] == [5, 20, 100]
     for s in sizes:
         assert s["rtf"] > 0 and s["peer_rtf"] > 0 and s["ratio"] == pytest.approx(s["rtf"] / s["peer_rtf"])
-        assert abs(s["ours"]["scans"] - 37.5 * (20.0 if s["n"] <= 20 else 5.0)) <= 1      # the device rate
+        sim_s = (20.0 if s["n"] <= 20 else 5.0) * SIM_SCALE
+        assert abs(s["ours"]["scans"] - 37.5 * sim_s) <= 1      # the device rate
 
 
 def test_cli_names_match_the_registries():
