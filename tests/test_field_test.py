@@ -48,6 +48,7 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
     """Deploy three barrels, then `rsb lead retrieve` on the running graph: the lead plans from the barrels it
     already knows (no second identification) and brings them back to their start poses."""
     import math
+    import signal
     import subprocess
     import sys
 
@@ -58,7 +59,7 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
 
     bag = tmp_path / "bag"
     proc = subprocess.Popen([sys.executable, str(RSB), "run", str(SCENARIO), "--bag", str(bag), "--barrels", "3",
-                             "--duration", "110", "--stay", "--quiet"], stdout=subprocess.PIPE,
+                             "--duration", "300", "--stay", "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=REPO)
     info = wait_for_json(tmp_path / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
@@ -69,8 +70,13 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
         raise AssertionError(proc.communicate())
     call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=60)
     assert call.returncode == 0 and "retrieval started" in call.stdout, (call.stdout, call.stderr)
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err[-3000:]
+    for line in proc.stdout:         # the retrieval's end; then the operator ends the run (nothing else to wait for)
+        if "deployment " in line and " at " in line:
+            break
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted by SIGINT" in err, (line, err[-3000:])
+    assert "deployment done" in line, line
     from rsb_lead.lead_interfaces import phase_name
     states = [phase_name(m.phase) for _, _, m in bag_messages(bag, topics.LEAD_STATE)]
     phases = [p for k, p in enumerate(states) if k == 0 or p != states[k - 1]]      # the transitions
