@@ -1,8 +1,8 @@
 """`rsb analyze BAG --json OUT --report DIR`: the field test's figures from a recorded run alone (thesis 6.3, Fig. 6-6).
 
-Reads the bag with rosbags: the true poses (/sim/ground_truth), the lead's plan (/lead/plan, with its
-start time t0 in sim time), its state (/lead/state) and the commands it sent (their measured poses
-are the waypoint fixes drawn as symbols). The figures come from rsb_lead.field_metrics, the same code
+Reads the bag with rosbags: the true poses (/sim/ground_truth), the lead's plan (/lead/plan,
+rsb_msgs/Plan stamped with its start time t0 in sim time), its state (/lead/state, rsb_msgs/LeadState)
+and the commands it sent (their measured poses are the waypoint fixes drawn as symbols). The figures come from rsb_lead.field_metrics, the same code
 as the in-process field test and the campaign.
 """
 from __future__ import annotations
@@ -19,6 +19,8 @@ def read_run(bag: Path) -> dict:
     from rosbags.highlevel import AnyReader
 
     from rsb_common import topics
+    from rsb_lead.lead_interfaces import plan_summary, state_summary
+    from rsb_msgs.msg import BarrelCommand
 
     from .bag import typestore
     if not (Path(bag) / "metadata.yaml").exists():
@@ -33,10 +35,10 @@ def read_run(bag: Path) -> dict:
                 out["times"].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
                 out["truth"].append([(p.position.x, p.position.y) for p in msg.poses])
             elif conn.topic == topics.LEAD_PLAN:
-                out["plan"] = json.loads(msg.data)
+                out["plan"] = plan_summary(msg)
             elif conn.topic == topics.LEAD_STATE:
-                out["states"].append(json.loads(msg.data))
-            elif msg.mode == 2 and not msg.relative:          # MOVE with a laser fix as the measured pose
+                out["states"].append(state_summary(msg))
+            elif msg.mode == BarrelCommand.MODE_MOVE and not msg.relative:    # with a laser fix as the measured pose
                 t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                 out["fixes"].setdefault(msg.barrel_id, {})[msg.seq] = (t, msg.measured_pose.x, msg.measured_pose.y)
     return out
@@ -56,13 +58,13 @@ def analyze(bag: Path, scenario_path: Path | None = None) -> dict:
     plan = run["plan"]
     if plan is None:
         raise ValueError(f"{bag}: the lead published no plan (/lead/plan): the deployment never got that far")
-    ids = [b["id"] for b in plan["barrels"]]
+    ids = plan["ids"]
     truth = np.array(run["truth"])                                    # (T, N, 2), ascending ids
     times = np.array(run["times"])
     t0 = plan["t0"]
-    paths = {b["id"]: np.array(b["trajectory"])[:, 1:3] for b in plan["barrels"]}
-    targets = {b["id"]: tuple(b["target"]) for b in plan["barrels"]}
-    final_state = run["states"][-1] if run["states"] else {"phase": "unknown"}
+    paths = {i: plan["trajectory"][i][:, 1:3] for i in ids}
+    targets = plan["targets"]
+    final_state = _final_state(run["states"])
     done_t = final_state["time"] if final_state.get("phase") == "done" else None
     scenario = load_scenario(scenario_path) if scenario_path else None
     work_area = scenario.world.work_area if scenario else [(-1e9, -1e9), (1e9, -1e9), (1e9, 1e9), (-1e9, 1e9)]
@@ -75,6 +77,18 @@ def analyze(bag: Path, scenario_path: Path | None = None) -> dict:
     return {"figures": figs, "run": run, "plan": plan, "ids": ids, "times": times, "truth": truth}
 
 
+def _final_state(states: list) -> dict:
+    """The last state, timed at the change into its phase (LeadState repeats at diagnostics_rate)."""
+    if not states:
+        return {"phase": "unknown", "reason": ""}
+    last = dict(states[-1])
+    for s in reversed(states):
+        if s["phase"] != last["phase"]:
+            break
+        last["time"] = s["time"]
+    return last
+
+
 def figure_6_6(result: dict, out: Path) -> Path:
     import matplotlib
     matplotlib.use("Agg")
@@ -82,16 +96,16 @@ def figure_6_6(result: dict, out: Path) -> Path:
 
     plan, truth = result["plan"], result["truth"]
     fig, ax = plt.subplots(figsize=(9, 5))
-    for k, b in enumerate(plan["barrels"]):
+    for k, i in enumerate(plan["ids"]):
         c = f"C{k % 10}"
-        traj = np.array(b["trajectory"])
+        traj = plan["trajectory"][i]
         ax.plot(traj[:, 1], traj[:, 2], "--", color=c, lw=1)
-        ax.plot(truth[:, k, 0], truth[:, k, 1], "-", color=c, lw=1.5, label=f"barrel {b['id']}")
-        fixes = result["run"]["fixes"].get(b["id"], {})
+        ax.plot(truth[:, k, 0], truth[:, k, 1], "-", color=c, lw=1.5, label=f"barrel {i}")
+        fixes = result["run"]["fixes"].get(i, {})
         if fixes:
             f = np.array(list(fixes.values()))
             ax.plot(f[:, 1], f[:, 2], "o", color=c, ms=4)
-        ax.plot(*b["target"], "x", color=c, ms=8)
+        ax.plot(*plan["targets"][i], "x", color=c, ms=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x along the road (m)")
     ax.set_ylabel("y (m)")

@@ -117,6 +117,12 @@ def plan_message(result, t0: float, dt: float = 0.1, frame_id: str = "map") -> P
     return msg
 
 
+def plan_bytes(result, t0: float, frame_id: str = "map") -> bytes:
+    """plan_message serialized (CDR), for a publisher's raw publish: built in the lead's worker process."""
+    from rclpy.serialization import serialize_message
+    return bytes(serialize_message(plan_message(result, t0, frame_id=frame_id)))
+
+
 def plan_summary(msg) -> dict:
     """A Plan message as plain data: t0 (s), ids, trajectory {id: array (k, 4) of (t from t0, x, y, yaw)}, targets
     {id: (x, y)}, makespan_s, lower_bound_s, period_s, the validation and the priorities."""

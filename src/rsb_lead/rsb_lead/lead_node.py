@@ -7,13 +7,15 @@ retransmission). Operator interface: the rsb_msgs/Deploy action on /lead/deploy 
 back to the start poses, or given targets; feedback while it runs; cancel = a controlled stop) and the
 std_srvs/Trigger services /lead/stop and /lead/resume (heartbeat run-enable, at once). The lead publishes
 rsb_msgs/LeadState and rsb_msgs/Plan (latched). A deployment that stops (deviation, a barrel lost from view,
-a barrel's fault) turns run-enable off. Every goal check and every plan runs in the worker thread; the
-executor that sends the heartbeat only polls their futures.
+a barrel's fault) turns run-enable off. Every goal check, every plan and the Plan message's serialization
+run in the worker, a separate process (a thread would share the interpreter lock with the executor and
+delay the heartbeat while the planner computes); the executor that sends the heartbeat polls their futures.
 """
 from __future__ import annotations
 
 import math
-from concurrent.futures import ThreadPoolExecutor
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseArray
@@ -42,7 +44,7 @@ from rsb_msgs.msg import Plan as PlanMsg
 
 from .broadcast import Link
 from .deployment import DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
-from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_message, state_message
+from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_bytes, state_message
 from .localization import DetectorParams, Localizer
 from .planner import choose_targets, config_for, plan_scenario, with_targets
 
@@ -70,7 +72,8 @@ class LeadNode(Node):
         self.deploy_cfg = DeployConfig(period=p["command_period"], time_law=law, deviation_limit=p["deviation_limit"],
                                        final_tolerance=p["final_tolerance"], max_corrections=p["max_corrections"],
                                        gate=p["association_gate"])
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
+        self.pool = _worker_pool()
+        self._plan_bytes = None          # future of the serialized Plan message (worker)
         self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None), self.scenario.world.work_area)
         self._phase_published = None
         self._plan_published = None
@@ -173,7 +176,8 @@ class LeadNode(Node):
         busy = self._busy()
         if busy:
             return busy
-        self._starting = (self.pool.submit(self._goal_problem, targets), targets, what)
+        self._starting = (self.pool.submit(goal_problem, self.scenario, self.planner_cfg, self.ids, targets),
+                          targets, what)
         return ""
 
     def _poll_start(self, now: float) -> None:
@@ -194,20 +198,6 @@ class LeadNode(Node):
         known = old.tracks if old.phase in ENDED else None   # no identification again
         self.deployment.start(now, known)
         self.get_logger().info(f"{what} started")
-
-    def _goal_problem(self, targets) -> str:
-        """Why the goal cannot be planned, checked before any barrel is commanded ('' if it can). Runs in the
-        worker thread."""
-        if targets is not None:
-            unknown = sorted(set(targets) - set(self.ids))
-            if unknown:
-                return f"the goal cannot be planned: targets for barrels {unknown} that this lead does not command"
-            return ""
-        try:
-            choose_targets(self.scenario, self.planner_cfg)
-        except ValueError as exc:
-            return f"the goal cannot be planned: {exc}"
-        return ""
 
     # -- the Deploy action -------------------------------------------------------------------
     def _goal_targets(self, goal):
@@ -375,8 +365,14 @@ class LeadNode(Node):
             log_at(self.get_logger(), level, text)
         d.log.clear()
         if d.plan is not None and d.t0 is not None and self._plan_published is not d.plan:
-            self._plan_published = d.plan
-            self.plan_pub.publish(plan_message(d.plan, d.t0, frame_id=topics.MAP_FRAME))
+            self._plan_published = d.plan         # ~3500 poses: serialized in the worker, published when it answers
+            self._plan_bytes = self.pool.submit(plan_bytes, d.plan, d.t0, topics.MAP_FRAME)
+        if self._plan_bytes is not None and self._plan_bytes.done():
+            fut, self._plan_bytes = self._plan_bytes, None
+            try:
+                self.plan_pub.publish(fut.result())
+            except Exception as exc:  # noqa: BLE001 - the deployment goes on without the published plan
+                self.get_logger().error(f"/lead/plan not published: {type(exc).__name__}: {exc}")
         if self._phase_published != d.phase:
             self._publish_state()
 
@@ -443,9 +439,39 @@ class LeadNode(Node):
         self.diag_pub.publish(arr)
 
     def destroy_node(self):
+        for proc in list(getattr(self.pool, "_processes", {}).values()):   # a plan in progress is not waited for
+            proc.terminate()
         self.pool.shutdown(wait=False, cancel_futures=True)
         self.deploy_server.destroy()
         return super().destroy_node()
+
+
+def goal_problem(scenario, cfg, ids, targets) -> str:
+    """Why the goal cannot be planned, checked before any barrel is commanded ('' if it can); in the worker."""
+    if targets is not None:
+        unknown = sorted(set(targets) - set(ids))
+        if unknown:
+            return f"the goal cannot be planned: targets for barrels {unknown} that this lead does not command"
+        return ""
+    try:
+        choose_targets(scenario, cfg)
+    except ValueError as exc:
+        return f"the goal cannot be planned: {exc}"
+    return ""
+
+
+def _worker_ready() -> bool:
+    return True
+
+
+def _worker_pool() -> ProcessPoolExecutor:
+    """One worker process for the goal checks, the planner and the Plan message, started now (forkserver: a clean
+    process, not a fork of this multi-threaded one) with the planner imported, so the first goal does not wait."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces"])
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    pool.submit(_worker_ready)
+    return pool
 
 
 class _NextCycle:
