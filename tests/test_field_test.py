@@ -63,11 +63,14 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
                             stderr=subprocess.PIPE, text=True, cwd=REPO)
     info = wait_for_json(tmp_path / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    for line in proc.stdout:         # the supervisor has seen the lead's state: done
-        if "deployment done" in line:
+    for line in proc.stdout:         # the supervisor has seen the deployment end
+        if "deployment " in line and " at " in line:
             break
     else:
         raise AssertionError(proc.communicate())
+    if "deployment done" not in line:
+        proc.send_signal(signal.SIGINT)
+        raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
     call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=60)
     assert call.returncode == 0 and "retrieval started" in call.stdout, (call.stdout, call.stderr)
     for line in proc.stdout:         # the retrieval's end; then the operator ends the run (nothing else to wait for)

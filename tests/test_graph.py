@@ -78,6 +78,29 @@ def _sim_stamp(msg) -> float | None:
     return None if stamp is None else stamp.sec + stamp.nanosec * 1e-9
 
 
+def _sim_stamps(bag) -> dict:
+    """(topic, publisher) -> sim-time stamps of its messages; a message without a stamp of its own (an empty
+    MarkerArray) gets the sim time of its receipt: the last /clock the recorder had received (10-ms steps)."""
+    import bisect
+    clock_recv, clock_t, stamps, unstamped = [], [], {}, []
+    for topic, recv, msg in bag_messages(bag):
+        source = msg.status[0].hardware_id if topic == topics.DIAGNOSTICS else ""    # lead and sim each 1 Hz
+        t = _sim_stamp(msg)
+        if topic == topics.CLOCK:
+            clock_recv.append(recv)
+            clock_t.append(t)
+        if t is None:
+            unstamped.append(((topic, source), recv))
+        else:
+            stamps.setdefault((topic, source), []).append(t)
+    order = sorted(range(len(clock_recv)), key=clock_recv.__getitem__)
+    clock_recv, clock_t = [clock_recv[k] for k in order], [clock_t[k] for k in order]
+    for key, recv in unstamped:
+        k = bisect.bisect_right(clock_recv, recv) - 1
+        stamps.setdefault(key, []).append(clock_t[k] if k >= 0 else 0.0)
+    return stamps
+
+
 def test_every_topic_recorded_at_its_rate(recorded):
     """Every topic of the table is in the bag with its type; each periodic one at its nominal rate within 1 %,
     measured exactly: (messages - 1) over the span of their sim-time stamps (a timer's stamps are its periods), from
@@ -87,10 +110,7 @@ def test_every_topic_recorded_at_its_rate(recorded):
     table = {t.name: t for t in topics.topic_table(range(1, BARRELS + 1))}
     got = {t.name: t for t in s["topics"]}
     assert set(got) == set(table)
-    stamps: dict[tuple, list] = {}           # (topic, publisher) -> sim-time stamps
-    for topic, _, msg in bag_messages(recorded["bag"]):
-        source = msg.status[0].hardware_id if topic == topics.DIAGNOSTICS else ""    # lead and sim each 1 Hz
-        stamps.setdefault((topic, source), []).append(_sim_stamp(msg))
+    stamps = _sim_stamps(recorded["bag"])
     for name, spec in table.items():
         t = got[name]
         assert t.type == spec.type, name
@@ -103,7 +123,6 @@ def test_every_topic_recorded_at_its_rate(recorded):
         for (topic, source), st in stamps.items():
             if topic != name:
                 continue
-            assert None not in st, name
             st = sorted(t for t in st if t >= STEADY_FROM)
             rate += (len(st) - 1) / (st[-1] - st[0])
             assert st[-1] - st[0] >= DURATION - STEADY_FROM - 1.1, (name, source, st[0], st[-1])   # to the end
