@@ -54,6 +54,7 @@ def test_rsb_plan_rejects_an_impossible_lane_closure(tmp_path):
     assert "outside the work area" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.graph
 def test_lead_refuses_an_impossible_goal_before_moving_any_barrel(tmp_path):
     """Through the graph: the lead checks the goal first; no barrel gets a command, the run says why."""
     from rsb_common import topics

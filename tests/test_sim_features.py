@@ -5,6 +5,8 @@ import re
 import sys
 import time
 
+import pytest
+
 from rsb_common import topics
 from rsb_msgs.msg import SimEvent
 from rsb_msgs.srv import InjectFault
@@ -12,6 +14,7 @@ from rsb_msgs.srv import InjectFault
 from runhelpers import bag_messages, publish_until, start_run, wait_for_json
 
 
+@pytest.mark.graph
 def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     """A lock-step run (--rtf 0) with an idle lead; the test sends barrel 2's commands through the radio model.
     Barrel 2 acknowledges a HOLD; then the radio drops every command to it (it acknowledges nothing more);
