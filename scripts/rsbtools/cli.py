@@ -63,7 +63,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("scenario", help="scenario YAML file")
     pl.add_argument("--json", default=None, help="write the plan to this JSON file (only when it is valid)")
 
-    ld = sub.add_parser("lead", help="operator interface of a running lead: deploy, retrieve, stop, resume")
+    ld = sub.add_parser("lead", help="operator interface of a running lead: deploy or retrieve (the Deploy action, "
+                                    "with a progress display; Ctrl-C cancels), stop, resume (at once)")
     ld.add_argument("action", choices=("deploy", "retrieve", "stop", "resume"))
     ld.add_argument("--domain-id", type=int, required=True, help="the run's ROS_DOMAIN_ID (rsb run prints it)")
 
@@ -167,7 +168,7 @@ def main(argv) -> int:
         from .bench import BENCHES
         return _registry_command(args, BENCHES)
     if args.command == "lead":
-        from .operator import main_lead
+        from .lead_client import main_lead
         return main_lead(args)
     if args.command == "campaign":
         from .fieldtest import main_campaign

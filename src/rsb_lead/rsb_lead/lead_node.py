@@ -76,6 +76,7 @@ class LeadNode(Node):
         self._plan_bytes = None          # future of the serialized Plan message (worker)
         self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None), self.scenario.world.work_area)
         self._phase_published = None
+        self._stop_seen = None           # the stopped deployment whose stop turned run-enable off
         self._plan_published = None
 
         rel = qos_profile("reliable")
@@ -336,8 +337,10 @@ class LeadNode(Node):
         for cmd in self.deployment.tick(now):
             self._send(cmd)
         self._report()
-        if self.deployment.phase == STOPPED and self.run_enable:
-            self.global_stop(self.deployment.reason)
+        if self.deployment.phase == STOPPED and self._stop_seen is not self.deployment:
+            self._stop_seen = self.deployment          # once: /lead/resume re-arms the team after it
+            if self.run_enable:
+                self.global_stop(self.deployment.reason)
 
     def _send(self, c) -> None:
         link = self.links[c.barrel_id]
