@@ -36,7 +36,6 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
     import math
     import subprocess
     import sys
-    import time
 
     from rsb_common import topics
 
@@ -54,9 +53,8 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
             break
     else:
         raise AssertionError(proc.communicate())
-    time.sleep(1.0)
-    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=60)
-    assert call.returncode == 0 and "retrieval started" in call.stdout, (call.stdout, call.stderr)
+    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=300)    # the Deploy action, to its end
+    assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err[-3000:]
     from rsb_lead.lead_interfaces import phase_name

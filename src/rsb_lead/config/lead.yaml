@@ -10,7 +10,7 @@ lead_node:
     diagnostics_rate: 1.0         # Hz, /diagnostics
     reenable_pulse: 0.5           # s, run-enable held off by /lead/resume before re-arming
     command_topic_prefix: ""      # "" sends on /barrel_N/command; "/radio" in simulation (sim_node's radio model)
-    autostart: true               # deploy the scenario's goal as soon as sim time runs (else: /lead/deploy)
+    autostart: true               # deploy the scenario's goal as soon as sim time runs (else: the Deploy action)
     deviation_limit: 0.5          # m, a fix this far from the plan stops the team (global stop)
     final_tolerance: 0.05         # m, a barrel is placed when its fix is this close to its target
     max_corrections: 3            # correction rounds after the plan before the deployment fails
