@@ -237,8 +237,8 @@ def run(cfg: RunConfig, log=print) -> RunResult:
                 raise RunError(f"no /clock for {STALL_TIMEOUT:.0f} s (sim time {clock['t']})")
             doc = lead_state["doc"]
             if not cfg.idle and doc and doc["phase"] in ("done", "failed", "stopped") and lead_state["end"] is None \
-                    and lead_state.get("logged") != doc["time"]:
-                lead_state["logged"] = doc["time"]
+                    and lead_state.get("logged") != (doc["phase"], doc["plan_t0"]):
+                lead_state["logged"] = (doc["phase"], doc["plan_t0"])  # once per ending (LeadState repeats at 1 Hz)
                 if cfg.stay:
                     log(f"[rsb run] deployment {doc['phase']} at {clock['t']:.1f} s sim time; running on "
                         f"to {cfg.duration:g} s")
