@@ -143,3 +143,52 @@ def test_lead_state_before_anything_is_known(planned):
     m = state_message(d, 0.5, False, {})
     assert all(math.isnan(b.fix.x) and math.isinf(b.fix_age) and math.isnan(b.deviation) and b.progress == 0.0
                for b in m.barrels)
+
+
+def test_goal_problem_names_what_cannot_be_planned(planned):
+    from rsb_lead.lead_node import goal_problem
+    from rsb_lead.planner import config_for
+    sc, _ = planned
+    cfg = config_for(sc)
+    assert goal_problem(sc, cfg, sc.barrel_ids(), None) == ""
+    assert goal_problem(sc, cfg, sc.barrel_ids(), {sc.barrel_ids()[0]: (1.0, -3.0)}) == ""
+    why = goal_problem(sc, cfg, sc.barrel_ids(), {99: (1.0, -3.0), 98: (2.0, -3.0)})
+    assert why == "the goal cannot be planned: targets for barrels [98, 99] that this lead does not command"
+
+
+def test_operator_display_and_result_lines():
+    """`rsb lead deploy`'s output: one line per changed feedback off a terminal, tqdm bars on one, the figures."""
+    import io
+
+    from rsb_msgs.action import Deploy
+    from rsb_msgs.msg import BarrelProgress
+    from rsbtools.lead_client import ProgressDisplay, format_result
+
+    def feedback(p1):
+        return Deploy.Feedback(phase=LeadState.PHASE_EXECUTE, elapsed=4.0, makespan=35.0, barrels=[
+            BarrelProgress(barrel_id=1, progress=p1, deviation=0.02),
+            BarrelProgress(barrel_id=2, progress=0.5, deviation=math.nan)])
+
+    plain = io.StringIO()
+    d = ProgressDisplay(plain)
+    for p in (0.3, 0.3, 0.6):
+        d.update(feedback(p), phase_name)
+    d.close()
+    assert plain.getvalue().splitlines() == ["execute, 4.0 s, makespan 35 s; 1: 30 % dev 2.0 cm, 2: 50 %",
+                                             "execute, 4.0 s, makespan 35 s; 1: 60 % dev 2.0 cm, 2: 50 %"]
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Terminal()
+    d = ProgressDisplay(tty)
+    d.update(feedback(0.6), phase_name)
+    d.close()
+    assert "barrel 1 |" in tty.getvalue() and "60 %, deviation 2.0 cm" in tty.getvalue()
+    r = Deploy.Result(phase=LeadState.PHASE_STOPPED, reason="the operator cancelled the goal", duration=50.0,
+                      makespan=35.0, max_deviation=0.05, max_final_error=math.nan, barrel_ids=[1, 2],
+                      final_errors=[math.nan, math.nan])
+    assert format_result(r, phase_name).splitlines() == [
+        "result:          stopped (the operator cancelled the goal)", "duration:        50.0 s (makespan 35 s)",
+        "max deviation:   5.0 cm", "max final error: -", "  barrel 1: final error -", "  barrel 2: final error -"]

@@ -49,7 +49,7 @@ class ProgressDisplay:
             bar = self.bars.get(b.barrel_id)
             if bar is None:
                 bar = self.bars[b.barrel_id] = tqdm(total=100, position=k + 1, desc=f"barrel {b.barrel_id}",
-                                                    bar_format="{desc} |{bar}| {n:.0f} % {postfix}",
+                                                    bar_format="{desc} |{bar}| {n:.0f} %{postfix}",
                                                     file=self.stream)
             bar.n = round(b.progress * 100)
             bar.set_postfix_str("" if math.isnan(b.deviation) else f"deviation {_fmt_m(b.deviation)}", refresh=False)
