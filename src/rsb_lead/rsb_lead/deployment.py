@@ -36,8 +36,9 @@ from .work_area import inside_or_near
 STOP_FAULTS = FAULT_DISCREPANCY | FAULT_WHEEL_STATE_STALE
 
 # Phase names of the LeadState.PHASE_* codes (lead_interfaces.PHASE_NAMES: the one mapping).
-IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (PHASE_NAMES[getattr(LeadState, f"PHASE_{n}")] for n in (
-    "IDENTIFY", "PLAN", "EXECUTE", "CORRECT", "DONE", "FAILED", "STOPPED", "IDLE"))
+IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (PHASE_NAMES[c] for c in (
+    LeadState.PHASE_IDENTIFY, LeadState.PHASE_PLAN, LeadState.PHASE_EXECUTE, LeadState.PHASE_CORRECT,
+    LeadState.PHASE_DONE, LeadState.PHASE_FAILED, LeadState.PHASE_STOPPED, LeadState.PHASE_IDLE))
 
 
 @dataclass(frozen=True)
