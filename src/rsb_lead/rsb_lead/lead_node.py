@@ -1,7 +1,7 @@
 """lead_node: the shepherd; localizes the barrels in the laser scan, plans, sends every barrel its segment each period, monitors, and holds the heartbeat.
 
 Thin rclpy adapter around rsb_lead.localization (Localizer), rsb_lead.deployment (Deployment:
-identify, plan, execute, correct), rsb_lead.planner (in a worker thread: planning takes seconds
+identify, plan, execute, correct), rsb_lead.planner (in the worker: planning takes seconds
 and the heartbeat must not wait) and rsb_lead.broadcast (sequence numbers, acknowledgements,
 retransmission). Operator interface: the rsb_msgs/Deploy action on /lead/deploy (the scenario's goal,
 back to the start poses, or given targets; feedback while it runs; cancel = a controlled stop) and the
