@@ -256,3 +256,17 @@ def test_bag_carries_the_typed_lead_messages_and_the_run_ended_in_order(graph):
     assert types.get(topics.LEAD_STATE) == "rsb_msgs/msg/LeadState" and types.get(topics.LEAD_PLAN) == \
         "rsb_msgs/msg/Plan", types
     assert set(PHASE_CODES.values()) >= {m.phase for _, _, m in bag_messages(graph["bag"], topics.LEAD_STATE)}
+
+
+def test_analyze_reads_the_typed_messages_of_the_run(graph, tmp_path):
+    """`rsb analyze` decodes LeadState and Plan from the bag: the last plan's makespan and start, the final phase."""
+    import json
+
+    from conftest import rsb
+    out = tmp_path / "a.json"
+    rsb("analyze", graph["bag"], "--json", out, check=True)
+    f = json.loads(out.read_text())
+    plan = [m for _, _, m in bag_messages(graph["bag"], topics.LEAD_PLAN)][-1]
+    assert f["phase"] == "stopped" and "cancel" in f["reason"], f
+    assert f["makespan_s"] == plan.makespan > 0 and f["completion_time_s"] is None
+    assert 0 <= f["max_deviation_m"] < 0.5 and set(f["deviation_m"]) == {str(i) for i in range(1, BARRELS + 1)}
