@@ -463,16 +463,25 @@ def goal_problem(scenario, cfg, ids, targets) -> str:
     return ""
 
 
+WORKER_NICENESS = 10      # the worker yields the CPU to the real-time work (heartbeat, scans, the barrels' control)
+
+
 def _worker_ready() -> bool:
     return True
 
 
+def _worker_init() -> None:
+    import os
+    os.nice(WORKER_NICENESS)
+
+
 def _worker_pool() -> ProcessPoolExecutor:
     """One worker process for the goal checks, the planner and the Plan message, started now (forkserver: a clean
-    process, not a fork of this multi-threaded one) with the planner imported, so the first goal does not wait."""
+    process, not a fork of this multi-threaded one) with the planner imported, so the first goal does not wait; at
+    a lower CPU priority, so that a plan of seconds never delays the executor's heartbeat."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces"])
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
     pool.submit(_worker_ready)
     return pool
 
