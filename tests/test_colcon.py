@@ -73,7 +73,7 @@ def test_colcon_build_installs_every_package(workspace):
     for pkg, exe in (("rsb_sim", "sim_node"), ("rsb_lead", "lead_node"), ("rsb_barrel", "barrel_node")):
         path = install / pkg / "lib" / pkg / exe               # where `ros2 run` looks
         assert path.is_file() and os.access(path, os.X_OK), path
-    assert (install / "rsb_lead" / "share" / "rsb_lead" / "launch" / "team.launch.py").is_file()
+    assert (install / "rsb_experiments" / "share" / "rsb_experiments" / "launch" / "team.launch.py").is_file()
     assert (install / "rsb_sim" / "share" / "rsb_sim" / "config" / "sim.yaml").is_file()
     assert {d.name for d in workspace.iterdir()} >= {"build", "install", "log"}
 

@@ -71,15 +71,11 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
     if "deployment done" not in line:
         proc.send_signal(signal.SIGINT)
         raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
-    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=60)
-    assert call.returncode == 0 and "retrieval started" in call.stdout, (call.stdout, call.stderr)
-    for line in proc.stdout:         # the retrieval's end; then the operator ends the run (nothing else to wait for)
-        if "deployment " in line and " at " in line:
-            break
-    proc.send_signal(signal.SIGINT)
+    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=300)    # the Deploy action, to its end
+    assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr)
+    proc.send_signal(signal.SIGINT)  # the retrieval has ended; the operator ends the run (nothing else to wait for)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130 and "interrupted by SIGINT" in err, (line, err[-3000:])
-    assert "deployment done" in line, line
+    assert proc.returncode == 130 and "interrupted by SIGINT" in err, err[-3000:]
     from rsb_lead.lead_interfaces import phase_name
     states = [phase_name(m.phase) for _, _, m in bag_messages(bag, topics.LEAD_STATE)]
     phases = [p for k, p in enumerate(states) if k == 0 or p != states[k - 1]]      # the transitions

@@ -86,6 +86,13 @@ def test_ament_python_layout(pkg):
                                   "rsb_barrel": "barrel_node"}[pkg]).exists()
 
 
+def test_team_launch_file_sits_above_the_nodes_it_starts():
+    """The whole simulated team's launch file starts sim, lead and barrels, so it belongs to rsb_experiments."""
+    launch = REPO / "src" / "rsb_experiments" / "launch" / "team.launch.py"
+    py_compile.compile(str(launch), doraise=True)
+    assert not list((REPO / "src" / "rsb_lead" / "launch").glob("team*"))
+
+
 def test_documented_topic_table_is_the_code_table():
     """docs/interfaces.md carries the table rsb_common.topics generates, unchanged."""
     assert topics.markdown_table() in (REPO / "docs" / "interfaces.md").read_text()

@@ -1,4 +1,6 @@
 """ament_python package rsb_experiments: in-process experiments combining the simulator, the barrel controller and the lead (thesis chapter 6)."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'rsb_experiments'
@@ -10,6 +12,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

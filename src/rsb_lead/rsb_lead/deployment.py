@@ -34,8 +34,9 @@ from .localization import HeadingEstimator, IdentificationError, Identifier, ass
 STOP_FAULTS = BarrelStatus.FAULT_DISCREPANCY | BarrelStatus.FAULT_WHEEL_STATE_STALE
 
 # Phase names of the LeadState.PHASE_* codes (lead_interfaces.PHASE_NAMES: the one mapping).
-IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (PHASE_NAMES[getattr(LeadState, f"PHASE_{n}")] for n in (
-    "IDENTIFY", "PLAN", "EXECUTE", "CORRECT", "DONE", "FAILED", "STOPPED", "IDLE"))
+IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (PHASE_NAMES[c] for c in (
+    LeadState.PHASE_IDENTIFY, LeadState.PHASE_PLAN, LeadState.PHASE_EXECUTE, LeadState.PHASE_CORRECT,
+    LeadState.PHASE_DONE, LeadState.PHASE_FAILED, LeadState.PHASE_STOPPED, LeadState.PHASE_IDLE))
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """lead_node: the shepherd; localizes the barrels in the laser scan, plans, sends every barrel its segment each period, monitors, and holds the heartbeat.
 
 Thin rclpy adapter around rsb_lead.localization (Localizer), rsb_lead.deployment (Deployment:
-identify, plan, execute, correct), rsb_lead.planner (in a worker thread: planning takes seconds
+identify, plan, execute, correct), rsb_lead.planner (in the worker: planning takes seconds
 and the heartbeat must not wait) and rsb_lead.broadcast (sequence numbers, acknowledgements,
 retransmission). Operator interface: the rsb_msgs/Deploy action on /lead/deploy (the scenario's goal,
 back to the start poses, or given targets; feedback while it runs; cancel = a controlled stop) and the
@@ -76,6 +76,7 @@ class LeadNode(Node):
         self._plan_bytes = None          # future of the serialized Plan message (worker)
         self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None), self.scenario.world.work_area)
         self._phase_published = None
+        self._stop_seen = None           # the stopped deployment whose stop turned run-enable off
         self._plan_published = None
 
         rel = qos_profile("reliable")
@@ -336,8 +337,10 @@ class LeadNode(Node):
         for cmd in self.deployment.tick(now):
             self._send(cmd)
         self._report()
-        if self.deployment.phase == STOPPED and self.run_enable:
-            self.global_stop(self.deployment.reason)
+        if self.deployment.phase == STOPPED and self._stop_seen is not self.deployment:
+            self._stop_seen = self.deployment          # once: /lead/resume re-arms the team after it
+            if self.run_enable:
+                self.global_stop(self.deployment.reason)
 
     def _send(self, c) -> None:
         link = self.links[c.barrel_id]
@@ -460,16 +463,25 @@ def goal_problem(scenario, cfg, ids, targets) -> str:
     return ""
 
 
+WORKER_NICENESS = 10      # the worker yields the CPU to the real-time work (heartbeat, scans, the barrels' control)
+
+
 def _worker_ready() -> bool:
     return True
 
 
+def _worker_init() -> None:
+    import os
+    os.nice(WORKER_NICENESS)
+
+
 def _worker_pool() -> ProcessPoolExecutor:
     """One worker process for the goal checks, the planner and the Plan message, started now (forkserver: a clean
-    process, not a fork of this multi-threaded one) with the planner imported, so the first goal does not wait."""
+    process, not a fork of this multi-threaded one) with the planner imported, so the first goal does not wait; at
+    a lower CPU priority, so that a plan of seconds never delays the executor's heartbeat."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces"])
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
     pool.submit(_worker_ready)
     return pool
 

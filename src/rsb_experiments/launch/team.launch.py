@@ -1,9 +1,9 @@
 """Launch the whole team on a stock ROS 2 Jazzy install: sim_node, lead_node and one barrel_node per barrel.
 
-    ros2 launch rsb_lead team.launch.py scenario:=/abs/path/scenarios/default.yaml [barrels:=N]
+    ros2 launch rsb_experiments team.launch.py scenario:=/abs/path/scenarios/default.yaml [barrels:=N]
 
 Set FASTRTPS_DEFAULT_PROFILES_FILE to config/dds/fastdds_loopback.xml of the repository (or a
-deployment profile) in the shell first; see README "Running with colcon".
+deployment profile) in the shell first; see docs/colcon.md.
 """
 import os
 
