@@ -13,6 +13,8 @@ sim_node:
     ground_truth_rate: 20.0       # Hz, /sim/ground_truth and /sim/barrel_N/ground_truth
     marker_rate: 5.0              # Hz, /sim/markers
     diagnostics_rate: 1.0         # Hz, /diagnostics (achieved real-time factor, clipped commands, faults)
+    lockstep: true                # advance sim time period by period, each once every barrel has sent its wheel
+                                  # command (real barrels have a CPU each; a starved process must not miss periods)
     lockstep_period: 0.05         # s, lock-step mode: sim time per step (the barrels' control period)
     lockstep_timeout: 2.0         # s wall, lock-step mode: go on without an answer after this (counted)
     radio_relay: false            # true: deliver /radio/barrel_N/command to /barrel_N/command (radio model, faults)

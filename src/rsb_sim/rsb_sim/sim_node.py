@@ -5,9 +5,12 @@ Thin rclpy adapter around rsb_sim.dynamics and rsb_sim.laser. The node is the cl
 `real_time_factor`. With `autostart: false` sim time stays at 0 until /sim/start is called,
 so a supervisor can bring every node and the recorder up before the first message.
 
-real_time_factor 0 is lock-step: sim time advances one barrel control period, then waits until
+Lock-step (`lockstep`, on by default): sim time advances one barrel control period, then waits until
 every barrel has answered with a WheelCommand stamped at that time (or lockstep_timeout of wall
-time passes, which is counted), so the run goes as fast as the barrels keep up.
+time passes, which is counted). Each real barrel has a processor of its own; on a shared machine a
+barrel process held off the CPU would otherwise miss control periods that a real one never misses.
+With real_time_factor > 0 the periods are also paced against the wall clock; real_time_factor 0
+runs as fast as the barrels keep up.
 
 With radio_relay the node is also the radio: the lead sends on /radio/barrel_N/command and the
 node delivers on /barrel_N/command through rsb_sim.radio (injectable loss and delay).
@@ -95,6 +98,7 @@ class SimNode(Node):
         self.running = p["autostart"]
         self._start_requested = time.monotonic()
         self.wall_origin = None
+        self.lockstep = p["lockstep"] or self.rtf == 0
         self.lockstep_steps = round(p["lockstep_period"] / self.dt)
         self.lockstep_timeout = p["lockstep_timeout"]
         self.waiting_since = None        # wall time the lock-step began waiting for the barrels
@@ -155,7 +159,7 @@ class SimNode(Node):
             "scenario": "", "barrel_count": 0, "real_time_factor": 1.0, "physics_rate": 1000.0,
             "clock_period": 0.01, "scan_rate": 0.0, "wheel_state_rate": 50.0, "ground_truth_rate": 20.0,
             "marker_rate": 5.0, "autostart": True, "laser_noise_std": 0.005, "laser_quantization": 0.01,
-            "radio_relay": False, "lockstep_period": 0.05, "lockstep_timeout": 2.0, "diagnostics_rate": 1.0,
+            "radio_relay": False, "lockstep": True, "lockstep_period": 0.05, "lockstep_timeout": 2.0, "diagnostics_rate": 1.0,
             **param_defaults(),
         }
         p = declare_params(self, defaults)
@@ -233,17 +237,27 @@ class SimNode(Node):
             self._poll(0.0)
         if self.rtf > 0:
             target_steps = int((now - self.wall_origin) * self.rtf / self.dt)
-            # Catch up at most 0.25 s of sim time per tick so callbacks keep being served.
-            self._advance(min(target_steps, self.step_count + int(0.25 / self.dt)))
-            return
-        if self.waiting_since is not None:
-            answered = bool(np.all(self.last_cmd_time >= self._t() - 1e-9))
-            if not answered and now - self.waiting_since < self.lockstep_timeout:
+            if not self.lockstep:
+                # Catch up at most 0.25 s of sim time per tick so callbacks keep being served.
+                self._advance(min(target_steps, self.step_count + int(0.25 / self.dt)))
                 return
-            if not answered:
-                self.lockstep_timeouts += 1
+            if self.step_count + self.lockstep_steps > target_steps:
+                return                       # paced: the next period is not due on the wall clock yet
+        if not self._barrels_answered(now):
+            return
         self._advance(self.step_count + self.lockstep_steps)
         self.waiting_since = now
+
+    def _barrels_answered(self, now: float) -> bool:
+        """Lock-step: every barrel has sent its WheelCommand of the current period (or the timeout passed, counted)."""
+        if self.waiting_since is None:
+            return True
+        if bool(np.all(self.last_cmd_time >= self._t() - 1e-9)):
+            return True
+        if now - self.waiting_since < self.lockstep_timeout:
+            return False
+        self.lockstep_timeouts += 1
+        return True
 
     def _advance(self, end: int) -> None:
         """Step the plant to step `end`, in one compiled call per stretch between publications."""
