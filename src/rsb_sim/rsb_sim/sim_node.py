@@ -237,12 +237,21 @@ class SimNode(Node):
             self._poll(0.0)
         if self.rtf > 0:
             target_steps = int((now - self.wall_origin) * self.rtf / self.dt)
+            # Catch up at most 0.25 s of sim time per tick so callbacks keep being served.
+            end = min(target_steps, self.step_count + int(0.25 / self.dt))
             if not self.lockstep:
-                # Catch up at most 0.25 s of sim time per tick so callbacks keep being served.
-                self._advance(min(target_steps, self.step_count + int(0.25 / self.dt)))
+                self._advance(end)
                 return
-            if self.step_count + self.lockstep_steps > target_steps:
-                return                       # paced: the next period is not due on the wall clock yet
+            # Paced lock-step: sim time follows the wall clock within a control period (so /clock keeps its
+            # 100 Hz) and crosses into the next period only once every barrel has answered this one.
+            while self.step_count < end:
+                if self.step_count % self.lockstep_steps == 0 and not self._barrels_answered(now):
+                    return
+                period_end = (self.step_count // self.lockstep_steps + 1) * self.lockstep_steps
+                self._advance(min(end, period_end))
+                if self.step_count == period_end:
+                    self.waiting_since = now
+            return
         if not self._barrels_answered(now):
             return
         self._advance(self.step_count + self.lockstep_steps)
