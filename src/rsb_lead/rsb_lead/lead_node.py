@@ -463,6 +463,7 @@ def goal_problem(scenario, cfg, ids, targets) -> str:
     return ""
 
 
+WORKER_START_TIMEOUT = 120.0   # s of wall time for the worker process to import the planner
 WORKER_NICENESS = 10      # the worker yields the CPU to the real-time work (heartbeat, scans, the barrels' control)
 
 
@@ -478,11 +479,13 @@ def _worker_init() -> None:
 def _worker_pool() -> ProcessPoolExecutor:
     """One worker process for the goal checks, the planner and the Plan message, started now (forkserver: a clean
     process, not a fork of this multi-threaded one) with the planner imported, so the first goal does not wait; at
-    a lower CPU priority, so that a plan of seconds never delays the executor's heartbeat."""
+    a lower CPU priority, so that a plan of seconds never delays the executor's heartbeat. It is waited for here,
+    before the node creates its topics: importing the planner takes a CPU for a second or two, which must not fall
+    into the first seconds of a run, when the lead already takes every scan."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces"])
     pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
-    pool.submit(_worker_ready)
+    pool.submit(_worker_ready).result(timeout=WORKER_START_TIMEOUT)
     return pool
 
 
