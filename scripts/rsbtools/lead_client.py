@@ -70,9 +70,16 @@ def format_result(res, phase_name) -> str:
     return "\n".join(rows)
 
 
-def _spin_until(node, fut, timeout=None) -> bool:
+def _spin_until(node, fut, timeout=None, stop=None) -> bool:
+    """Spin until `fut` is done, `timeout` s have passed, or (with a StopSignals) a signal was heard."""
+    import time
+
     import rclpy
-    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    end = None if timeout is None else time.monotonic() + timeout
+    while not fut.done() and not (stop is not None and stop.heard):
+        if end is not None and time.monotonic() > end:
+            break
+        rclpy.spin_once(node, timeout_sec=0.1)
     return fut.done()
 
 
@@ -98,9 +105,12 @@ def run_goal(node, kind: int, display, out=sys.stdout, err=sys.stderr) -> int:
         print("rsb lead: error: goal rejected (a deployment is in progress, or the goal is malformed)", file=err)
         return 1
     result = handle.get_result_async()
-    try:
-        _spin_until(node, result)
-    except KeyboardInterrupt:
+    from rsb_common.ros_adapter import StopSignals
+    # Ctrl-C only sets a flag, read between callbacks: raised inside rclpy's C take it would come out as a
+    # RuntimeError instead of a KeyboardInterrupt, and the goal would go on without a cancel.
+    with StopSignals() as stop:
+        _spin_until(node, result, stop=stop)
+    if stop.heard:
         display.close()
         print("rsb lead: cancelling the goal (controlled stop: run-enable off)", file=err)
         cancel = handle.cancel_goal_async()
