@@ -22,6 +22,7 @@ from geometry_msgs.msg import Point, Pose, PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -48,6 +49,7 @@ from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_bytes, st
 from .localization import DetectorParams, Localizer
 from .planner import choose_targets, config_for, plan_scenario, with_targets
 
+GOAL_POLL_PERIOD = 0.05       # s, how often a Deploy goal's coroutine looks at the deployment
 FEEDBACK_PERIOD = 0.5     # s of lead time between Deploy feedback messages (and on every phase change)
 
 
@@ -233,6 +235,15 @@ class LeadNode(Node):
     def _on_cancel(self, goal_handle) -> CancelResponse:
         return CancelResponse.ACCEPT
 
+    async def _pause(self) -> None:
+        """Resume the goal's coroutine GOAL_POLL_PERIOD later (a one-shot timer): it waits without spinning the executor."""
+        done = Future()
+        timer = self.create_timer(GOAL_POLL_PERIOD, lambda: done.done() or done.set_result(True))
+        try:
+            await done
+        finally:
+            self.destroy_timer(timer)
+
     async def _execute_goal(self, goal_handle):
         """One Deploy goal: check it in the worker, run the deployment, send feedback, end with the figures. A
         coroutine: between its steps the executor runs the heartbeat and everything else."""
@@ -247,7 +258,7 @@ class LeadNode(Node):
             if why:
                 return self._finish(goal_handle, result, accepted, why)
             while self._starting is not None:            # the goal check runs in the worker; _tick starts it
-                await _next_cycle()
+                await self._pause()
             sent_at, sent_phase = -math.inf, None
             while self.deployment.phase not in ENDED:
                 if goal_handle.is_cancel_requested:
@@ -257,7 +268,7 @@ class LeadNode(Node):
                 if now - sent_at >= FEEDBACK_PERIOD or sent_phase != self.deployment.phase:
                     sent_at, sent_phase = now, self.deployment.phase
                     goal_handle.publish_feedback(self._feedback(accepted, now))
-                await _next_cycle()
+                await self._pause()
             return self._finish(goal_handle, result, accepted, None)
         finally:
             self._goal = None
@@ -487,17 +498,6 @@ def _worker_pool() -> ProcessPoolExecutor:
     pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
     pool.submit(_worker_ready).result(timeout=WORKER_START_TIMEOUT)
     return pool
-
-
-class _NextCycle:
-    """Awaitable that yields once: an rclpy executor resumes the coroutine on its next cycle."""
-
-    def __await__(self):
-        yield
-
-
-def _next_cycle() -> _NextCycle:
-    return _NextCycle()
 
 
 def main(args=None) -> int:
