@@ -23,6 +23,8 @@ from rsb_msgs.msg import BarrelStatus, LeadState
 from conftest import REPO, RSB, pids_alive
 from runhelpers import bag_messages, start_run, wait_for_json
 
+pytestmark = pytest.mark.graph
+
 BARRELS = 5
 WAIT = 300.0        # s wall at most for any one event (identification and planning under load)
 RTF = 0.5

@@ -154,6 +154,7 @@ class Supervisor:
         self.context = None
         self.node = None
         self.executor = None
+        self.interrupted = None          # the signal heard while the executor spins (read between callbacks)
         self.clock = {"t": None, "wall": time.monotonic()}
         self.lead_state = {"doc": None}
         self.end = RunEnd(len(cfg.barrel_ids), cfg.duration, cfg.idle, cfg.stay)
@@ -214,6 +215,8 @@ class Supervisor:
         self.executor.add_node(self.node)
 
     def check_children(self) -> None:
+        if self.interrupted is not None:
+            raise Interrupted(f"interrupted by {signal.Signals(self.interrupted).name}")
         for c in self.children:
             if not c.alive:
                 raise RunError(f"{c.name} exited with code {c.poll()} during the run; last lines:\n{c.tail()}")
@@ -302,7 +305,11 @@ class Supervisor:
         previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
         def interrupt(signum, frame):
-            raise Interrupted(f"interrupted by {signal.Signals(signum).name}")
+            # Once the executor spins, only a flag: raised inside rclpy's C take, the exception would come out as
+            # "RuntimeError: Unable to convert call argument" instead of an orderly stop.
+            if self.executor is None:
+                raise Interrupted(f"interrupted by {signal.Signals(signum).name}")
+            self.interrupted = signum
 
         self.lease_domain()
         for s in previous:
