@@ -8,6 +8,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -128,7 +129,13 @@ def test_every_topic_recorded_at_its_rate(recorded):
             assert st[-1] - st[0] >= DURATION - STEADY_FROM - 1.1, (name, source, st[0], st[-1])   # to the end
         if name.endswith("/status"):       # 2 Hz, and once more on every accepted or rejected command
             assert rate >= spec.nominal_hz * 0.99, (name, rate)
-        else:
+            continue
+        per_source = {src: st for (topic, src), st in stamps.items() if topic == name}
+        for source, st in per_source.items():     # the nominal rate is the sum over the topic's publishers
+            gaps = np.diff(sorted(t for t in st if t >= STEADY_FROM)) * spec.nominal_hz / len(per_source)
+            # one message per period: no period missing or doubled (exact whatever the stamps' jitter)
+            assert np.all(np.round(gaps) == 1), (name, source, gaps[np.round(gaps) != 1])
+        if spec.nominal_hz * (DURATION - STEADY_FROM) >= 100:   # enough periods for 1 % to be measurable
             assert rate == pytest.approx(spec.nominal_hz, rel=0.01), (name, rate)
     assert s["duration_s"] == pytest.approx(DURATION, abs=0.3)
     scans = set(stamps[(topics.SCAN, "")])
