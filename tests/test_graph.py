@@ -104,8 +104,9 @@ def _sim_stamps(bag) -> dict:
 def test_every_topic_recorded_at_its_rate(recorded):
     """Every topic of the table is in the bag with its type; each periodic one at its nominal rate within 1 %,
     measured exactly: (messages - 1) over the span of their sim-time stamps (a timer's stamps are its periods), from
-    STEADY_FROM s of sim time on. Before that the lead misses some of its first scans (the first scans' localization
-    is slow: 9 of the first 20 in one run), so /lead/fixes is not yet one per scan."""
+    STEADY_FROM s of sim time on. Before that the lead may still be starting: the simulator starts once every reader
+    has matched, which on a loaded machine precedes the lead's first spin by up to 0.64 s (measured with a busy loop
+    on one of the two cores), so its first heartbeats and fixes come later."""
     s = summarize(recorded["bag"])
     table = {t.name: t for t in topics.topic_table(range(1, BARRELS + 1))}
     got = {t.name: t for t in s["topics"]}

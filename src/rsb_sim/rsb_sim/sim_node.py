@@ -9,8 +9,9 @@ Lock-step (`lockstep`, on by default): sim time advances one barrel control peri
 every barrel has answered with a WheelCommand stamped at that time (or lockstep_timeout of wall
 time passes, which is counted). Each real barrel has a processor of its own; on a shared machine a
 barrel process held off the CPU would otherwise miss control periods that a real one never misses.
-With real_time_factor > 0 the periods are also paced against the wall clock; real_time_factor 0
-runs as fast as the barrels keep up.
+With real_time_factor > 0 the periods are also paced against the wall clock, at most real_time_factor
+(a wait is not caught up, so the achieved factor can be lower, and is reported in /diagnostics);
+real_time_factor 0 runs as fast as the barrels keep up.
 
 With radio_relay the node is also the radio: the lead sends on /radio/barrel_N/command and the
 node delivers on /barrel_N/command through rsb_sim.radio (injectable loss and delay).
@@ -101,6 +102,7 @@ class SimNode(Node):
         self.lockstep = p["lockstep"] or self.rtf == 0
         self.lockstep_steps = round(p["lockstep_period"] / self.dt)
         self.lockstep_timeout = p["lockstep_timeout"]
+        self.clock_steps = max(1, round(p["clock_period"] / self.dt))
         self.waiting_since = None        # wall time the lock-step began waiting for the barrels
         self.last_cmd_time = np.full(len(self.ids), -1.0)
         self.lockstep_timeouts = 0
@@ -242,8 +244,15 @@ class SimNode(Node):
             if not self.lockstep:
                 self._advance(end)
                 return
-            # Paced lock-step: sim time follows the wall clock within a control period (so /clock keeps its
-            # 100 Hz) and crosses into the next period only once every barrel has answered this one.
+            # Paced lock-step: sim time follows the wall clock within two clock periods (so /clock keeps its
+            # 100 Hz) and crosses into the next control period only once every barrel has answered this one.
+            # Time lost waiting (for the barrels, or for this process's own turn on the CPU) beyond that is not
+            # caught up: the wall origin moves instead. Sim time never bursts ahead (at most two clock periods per
+            # tick), so every node gets each of its timer periods and each scan, whatever the load.
+            lag = target_steps - self.step_count - 2 * self.clock_steps
+            if lag > 0:
+                self.wall_origin += lag * self.dt / self.rtf
+                end = self.step_count + 2 * self.clock_steps
             while self.step_count < end:
                 if self.step_count % self.lockstep_steps == 0 and not self._barrels_answered(now):
                     return
