@@ -67,6 +67,12 @@ def test_existing_bag_path(tmp_path, capsys):
     assert "already exists" in _refused(tmp_path, GOOD, capsys=capsys)
 
 
+def test_bag_path_read_as_ros1(tmp_path, capsys):
+    """rosbags opens a path ending in .bag as a ROS 1 bag file, so the run's own summary could not read it."""
+    assert "read as a ROS 1 bag file" in _refused(tmp_path, GOOD, bag=tmp_path / "run.bag", capsys=capsys)
+    assert not (tmp_path / "run.bag").exists()
+
+
 def test_bad_duration(tmp_path, capsys):
     from rsbtools import cli, runner
     args = cli._parser().parse_args(["run", str(GOOD), "--bag", str(tmp_path / "bag"), "--duration", "-1"])

@@ -95,6 +95,9 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
     bag_path = Path(bag).expanduser().absolute()
     if bag_path.exists():
         raise RunError(f"--bag {bag_path}: already exists (rosbag2 never overwrites a bag)")
+    if bag_path.suffix == ".bag":
+        raise RunError(f"--bag {bag_path}: a rosbag2 bag is a directory, and a name ending in .bag is read as a "
+                       "ROS 1 bag file; choose a name without it")
     if _writable_dir_for(bag_path) is None:
         raise RunError(f"--bag {bag_path}: cannot create it (parent directory missing or not writable)")
     if domain_id is not None and domain_id not in rosenv.DOMAIN_RANGE:
