@@ -97,4 +97,9 @@ def bench_localization(args) -> int:
     return bl.run(args)
 
 
-BENCHES = {"sim": bench_sim, "localization": bench_localization}
+def bench_plan(args) -> int:
+    from . import bench_plan as bp
+    return bp.bench_plan(args)
+
+
+BENCHES = {"sim": bench_sim, "localization": bench_localization, "plan": bench_plan}

@@ -9,7 +9,7 @@ import time
 from . import paths
 
 EXPERIMENT_NAMES = ("rootlocus", "odometry", "response", "repeat")   # keys of experiments.EXPERIMENTS (a test keeps them equal)
-BENCH_NAMES = ("sim", "localization")          # keys of bench.BENCHES
+BENCH_NAMES = ("sim", "localization", "plan")          # keys of bench.BENCHES
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -64,6 +64,21 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plan", help="plan a scenario's goal (chapter 3): targets, paths, velocities, validation")
     pl.add_argument("scenario", help="scenario YAML file")
     pl.add_argument("--json", default=None, help="write the plan to this JSON file (only when it is valid)")
+    pl.add_argument("--mode", default="prioritized", choices=("prioritized", "exhaustive"),
+                    help="velocity planner: prioritized (default, scales) or exhaustive (the thesis's search, N <= 6)")
+
+    sc = sub.add_parser("scenario", help="generate a scenario file for N barrels (it passes the loader)")
+    scs = sc.add_subparsers(dest="scenario_command", required=True, metavar="ACTION")
+    g = scs.add_parser("generate", help="a lane closure (taper + tangent) or a seeded random scene")
+    g.add_argument("--barrels", type=int, required=True, help="number of barrels N")
+    g.add_argument("--kind", choices=("closure", "random"), default="closure")
+    g.add_argument("--speed-mph", type=float, default=45.0, help="closure: posted speed (default 45)")
+    g.add_argument("--lane-width", type=float, default=3.0, help="closure: m (default 3.0)")
+    g.add_argument("--spacing", type=float, default=1.0,
+                   help="closure: device spacing along the road in m; sets the scale (default 1.0)")
+    g.add_argument("--resolution", type=float, default=0.25, help="laser resolution in deg (default 0.25)")
+    g.add_argument("--seed", type=int, default=7, help="random: placement seed; both: the simulator's seed")
+    g.add_argument("-o", "--output", required=True, help="file to write (must not exist)")
 
     ld = sub.add_parser("lead", help="operator interface of a running lead: deploy or retrieve (the Deploy action, "
                                     "with a progress display; Ctrl-C cancels), stop, resume (at once)")
@@ -122,6 +137,27 @@ def _test(extra) -> int:
     return subprocess.call(cmd, cwd=paths.REPO)
 
 
+def _scenario(args) -> int:
+    from pathlib import Path
+
+    from rsb_experiments import scenes
+    try:
+        if args.kind == "closure":
+            doc = scenes.closure_scene(args.barrels, args.speed_mph, args.lane_width, args.spacing, args.resolution,
+                                       seed=args.seed)
+            what = (f"{args.barrels} barrels close the right lane at {args.speed_mph:g} mph: merging taper and "
+                    f"tangent, devices {args.spacing:g} m apart, staged on the shoulder")
+        else:
+            doc = scenes.random_scene(args.barrels, args.seed, args.resolution)
+            what = f"{args.barrels} barrels, random starts and targets (seed {args.seed})"
+        scenes.write_scene(doc, Path(args.output), f"rsb scenario generate: {what}.")
+    except (OSError, ValueError) as exc:
+        print(f"rsb scenario generate: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"{args.output}: {what}")
+    return 0
+
+
 def _info(args) -> int:
     from pathlib import Path
 
@@ -170,6 +206,8 @@ def main(argv) -> int:
     if args.command == "bench":
         from .bench import BENCHES
         return _registry_command(args, BENCHES)
+    if args.command == "scenario":
+        return _scenario(args)
     if args.command == "lead":
         from .lead_client import main_lead
         return main_lead(args)

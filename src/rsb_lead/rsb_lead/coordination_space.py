@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,7 +37,7 @@ from rsb_common import time_law
 from rsb_common.raycast import angular_extent
 from rsb_common.scenario import RobotParams
 
-from .global_paths import GlobalPath
+from .global_paths import GlobalPath, path_periods
 
 
 class Infeasible(ValueError):
@@ -60,7 +61,10 @@ class PlannerConfig:
     s_step: float = 0.05             # m, grid of progress along a path
     samples: int = 8                 # checks per period
     max_periods: int = 60
-    max_combinations: int = 256
+    max_combinations: int = 256      # exhaustive mode: priority combinations tried at most
+    mode: str = "prioritized"        # 'prioritized' (scales; prioritized_planning) or 'exhaustive' (thesis 3.4.5, N <= 6)
+    search_budget: float = 30.0      # s: the search (either mode) stops after this
+    max_simulations: int = 400       # prioritized mode: period-by-period simulations at most
     lead_clearance: float = 0.65     # m, barrel centre to the lead robot (at the laser) at least
     time_law: int = time_law.TRAPEZOID  # how the barrels spread each segment over the period (rsb_common.time_law)
     peak_speed_fraction: float = 0.75   # share of max_speed the barrels' peak may reach: the calibrated robot's
@@ -211,8 +215,7 @@ def _grid(path: GlobalPath, step: float) -> np.ndarray:
 def executable_bound(paths: dict, cfg: PlannerConfig) -> float:
     """The smallest makespan any plan of whole periods can have: the longest path in moves of max_advance, plus a
     period for a turn in place."""
-    return cfg.period * max((math.ceil(p.table_wheel[-1] / cfg.max_advance - 1e-9) + (1 if p.turn != 0.0 else 0)
-                             for p in paths.values()), default=0)
+    return cfg.period * max((path_periods(p, cfg.max_advance) for p in paths.values()), default=0)
 
 
 @dataclass(frozen=True)
@@ -238,7 +241,7 @@ def obstacle_regions(paths: dict, cfg: PlannerConfig, step: float = 0.1) -> list
     grids = {i: _grid(paths[i], step) for i in ids}
     pts = {i: paths[i].points(grids[i]) for i in ids}
     regions = []
-    for i, j in itertools.combinations(ids, 2):
+    for i, j in interacting_pairs(paths, cfg, pts, cfg.safety_distance + cfg.separation_margin + 2 * step):
         a, b = pts[i][:, None, :], pts[j][None, :, :]
         occupied = np.linalg.norm(a - b, axis=-1) < cfg.safety_distance + cfg.separation_margin + 2 * step
         if paths[i].length > 1e-6 or paths[i].turn != 0.0:
@@ -251,6 +254,53 @@ def obstacle_regions(paths: dict, cfg: PlannerConfig, step: float = 0.1) -> list
             regions.append(Region(i, j, (float(grids[i][ai.min()]), float(grids[i][ai.max()])),
                                   (float(grids[j][bj.min()]), float(grids[j][bj.max()]))))
     return regions
+
+
+def _relative_bearing(cfg: PlannerConfig, xy) -> tuple:
+    """(bearing in the laser's frame, (-pi, pi], range) of points xy (..., 2)."""
+    lx, ly, lyaw = cfg.laser_pose
+    dx, dy = xy[..., 0] - lx, xy[..., 1] - ly
+    bearing = np.mod(np.arctan2(dy, dx) - lyaw + np.pi, 2 * np.pi) - np.pi
+    return bearing, np.hypot(dx, dy)
+
+
+def _angular_intervals(cfg: PlannerConfig, centres: np.ndarray, reach: np.ndarray) -> tuple:
+    """(low, high) bearing of every disc (centre (N, 2), radius reach (N,)) as seen from the laser; a disc around
+    the laser gets the whole circle."""
+    bearing, rng = _relative_bearing(cfg, centres)
+    half = np.where(rng > reach, np.arcsin(np.clip(reach / np.maximum(rng, 1e-9), 0.0, 1.0)), 2 * np.pi)
+    return bearing - half, bearing + half
+
+
+def interacting_pairs(paths: dict, cfg: PlannerConfig, pts: dict, apart: float) -> list:
+    """The pairs (i, j), i < j, whose coordination space can hold an obstacle (thesis 3.4.3, 3.4.4): their paths
+    come within `apart` (a k-d tree over the path points), or one of them moves and their sweeps overlap in
+    bearing from the laser (a sort of the bearing intervals). A superset: the grid decides."""
+    from scipy.spatial import cKDTree
+
+    ids = sorted(paths)
+    owner = np.concatenate([np.full(len(pts[i]), k) for k, i in enumerate(ids)])
+    tree = cKDTree(np.vstack([pts[i] for i in ids]))
+    close = tree.query_pairs(apart, output_type="ndarray")
+    pairs = {(min(a, b), max(a, b)) for a, b in zip(owner[close[:, 0]], owner[close[:, 1]]) if a != b}
+    wide = cfg.radius + cfg.occlusion_margin
+    lo, hi, moves = np.empty(len(ids)), np.empty(len(ids)), np.empty(len(ids), bool)
+    for k, i in enumerate(ids):
+        bearing, rng = _relative_bearing(cfg, pts[i])
+        half = np.arcsin(np.clip(wide / np.maximum(rng, 1e-9), 0.0, 1.0))
+        lo[k], hi[k] = float(np.min(bearing - half)), float(np.max(bearing + half))
+        if hi[k] - lo[k] > np.pi or np.any(rng <= wide):      # across the back of the laser or around it
+            lo[k], hi[k] = -4.0, 4.0
+        moves[k] = paths[i].length > 1e-6 or paths[i].turn != 0.0
+    order = np.argsort(lo)
+    active: list = []
+    for k in order:                                            # sweep: intervals open at lo[k]
+        active = [m for m in active if hi[m] >= lo[k]]
+        for m in active:
+            if moves[k] or moves[m]:
+                pairs.add((min(k, m), max(k, m)))
+        active.append(k)
+    return [(ids[a], ids[b]) for a, b in sorted(pairs)]
 
 
 def _orders(ids, regions, limit):
@@ -304,7 +354,7 @@ def _topological(ids, edges):
     return order if len(order) == len(ids) else None
 
 
-def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=None):
+def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=None, report: dict | None = None):
     """Thesis 3.4.5 for one priority combination: period by period, each barrel in priority order moves as far
     along its path as the obstacles allow (against the higher barrels' motion in this period and the lower ones
     where they stand), else holds. A barrel does not stop within the safety distance of a higher barrel's
@@ -338,19 +388,23 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             higher[b].add(a)
         motion = {}                                                     # decided this period: (xy (Q, 2), moving)
         progressed = False
+        here = {j: paths[j].points(s_now[j]) for j in ids}
+        near = _neighbours(ids, here, cfg, apart, wide)
+
+        def now_xy(j):
+            return motion[j] if j in motion else (np.broadcast_to(here[j], (cfg.samples, 2)), False)
+
         for i in order:
             path = paths[i]
-            others = [motion[j] if j in motion else (np.broadcast_to(paths[j].points(s_now[j]), (cfg.samples, 2)),
-                                                     False) for j in order if j != i]
+            others = [now_xy(j) for j in near[i]]
             if done(i):
                 cands = [("hold", s_now[i], s_now[i])]
             elif not turned[i]:
                 cands = [("turn", 0.0, 0.0), ("hold", 0.0, 0.0)]
             else:
                 # the outer wheel's travel bounds a period's move (its peak speed is 1.5 x its mean)
-                w0 = float(path.wheel_at(s_now[i]))
-                w1 = min(w0 + cfg.max_advance, float(path.table_wheel[-1]))
-                ends = path.s_at_wheel(w0 + (w1 - w0) * steps[:-1])
+                s1 = path.move_end(s_now[i], cfg.max_advance)
+                ends = s_now[i] + (s1 - s_now[i]) * steps[:-1]
                 cands = [("move", s_now[i], float(e)) for e in ends] + [("hold", s_now[i], s_now[i])]
             chosen = None
             s_k = np.array([[s0, s1] for _, s0, s1 in cands])
@@ -361,20 +415,22 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
                 occ = np.stack([o[0] for o in others])                          # (M, Q, 2)
                 ok &= (np.linalg.norm(occ[None] - xy[:, None], axis=-1) >= apart).all(axis=(1, 2))
                 ok &= ~moving | (interval_visible_beams(cfg, xy, [o for o in occ], wide) >= need).all(axis=1)
-                for k, (oxy, omoving) in enumerate(others):
-                    if omoving:
-                        rest = [occ[m] for m in range(len(others)) if m != k] + [xy]
+                for j, (oxy, omoving) in zip(near[i], others, strict=True):
+                    if omoving:                                         # j stays visible behind i's move
+                        rest = [now_xy(m)[0] for m in near[j] if m != i] + [xy]
                         ok &= (interval_visible_beams(cfg, oxy, rest, wide) >= need).all(axis=1)
             else:
                 ok &= ~moving | (interval_visible_beams(cfg, xy, []) >= need).all(axis=1)
             if static is not None:
                 ok &= (np.linalg.norm(xy - static[0], axis=-1) >= static[1]).all(axis=1)
-            # do not park in a higher barrel's way
+            # do not park in a higher barrel's way: where it would block it, or hide it from the laser there
             ways = [corridor[j][grid_s[j] >= s_now[j]] for j in higher[i] if not done(j)]
             if ways:
                 way = np.vstack(ways)
-                parks = (np.linalg.norm(xy[:, -1][:, None] - way[None], axis=-1) < cfg.safety_distance).any(axis=1)
-                ok &= ~(parks & np.array([kind == "move" for kind, *_ in cands]))
+                ends_xy = xy[:, -1]                                            # (K, 2)
+                parks = (np.linalg.norm(ends_xy[:, None] - way[None], axis=-1) < cfg.safety_distance).any(axis=1)
+                hides = (interval_visible_beams(cfg, way[None], [ends_xy[:, None]], wide) < need).any(axis=1)
+                ok &= ~((parks | hides) & np.array([kind == "move" for kind, *_ in cands]))
             first = np.flatnonzero(ok)
             if len(first):
                 k = first[0]
@@ -383,6 +439,8 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             if chosen is None:                                          # even holding is unsafe: infeasible
                 if _DEBUG:
                     print(f"period {_period}: barrel {i} cannot even hold at s={s_now[i]:.2f}; states {s_now}")
+                if report is not None:
+                    report.update(s=dict(s_now), stuck=[i], cause="cannot hold", period=_period)
                 return None
             segs[i].append(chosen)
             progressed |= chosen[0] != "hold"
@@ -393,24 +451,52 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             break                         # nobody moved: the next period is this one again, a deadlock
     if _DEBUG:
         print(f"deadlock: {s_now} turned {turned}")
+    if report is not None:
+        report.update(s=dict(s_now), stuck=[i for i in ids if not done(i)], period=_period,
+                      cause="cycle" if order is None else "deadlock")
     return None
+
+
+def _neighbours(ids: list, here: dict, cfg: PlannerConfig, apart: float, wide: float) -> dict:
+    """id -> the barrels that can interact with it within one period (a barrel moves at most max_advance in one):
+    closer than apart + 2 max_advance, or overlapping in bearing from the laser (occlusion). A superset."""
+    centres = np.array([here[j] for j in ids]).reshape(len(ids), 2)
+    reach = np.full(len(ids), cfg.max_advance + wide)
+    lo, hi = _angular_intervals(cfg, centres, reach)
+    mid, half = (lo + hi) / 2.0, (hi - lo) / 2.0
+    gap = np.abs(np.mod(mid[:, None] - mid[None, :] + np.pi, 2 * np.pi) - np.pi)
+    overlap = gap <= half[:, None] + half[None, :]
+    close = np.linalg.norm(centres[:, None] - centres[None, :], axis=-1) < apart + 2 * cfg.max_advance
+    link = overlap | close
+    np.fill_diagonal(link, False)
+    return {i: [ids[m] for m in np.flatnonzero(link[k])] for k, i in enumerate(ids)}
 
 
 _DEBUG = False
 
 
+MODES = ("prioritized", "exhaustive")
+
+
 def plan_velocities(paths: dict, cfg: PlannerConfig) -> Plan:
-    """Thesis 3.4.5: the fastest feasible priority combination and every barrel's periods."""
+    """Thesis 3.4.5: a feasible priority combination (the fastest found) and every barrel's periods."""
+    if cfg.mode not in MODES:
+        raise ValueError(f"planner mode must be one of {', '.join(MODES)}, got {cfg.mode!r}")
     ids = sorted(paths)
     regions = obstacle_regions(paths, cfg)
     pairs = sorted({(r.i, r.j) for r in regions})
-    best = None
-    tried = 0
     static = None
     if cfg.lead_clearance > 0.0:
         static = (np.asarray(cfg.laser_pose[:2], float), cfg.lead_clearance)
     bound = executable_bound(paths, cfg)
+    if cfg.mode == "prioritized":
+        return _plan_prioritized(ids, paths, cfg, regions, pairs, static, bound)
+    best = None
+    tried = 0
+    t0 = time.perf_counter()
     for prio in _orders(ids, regions, cfg.max_combinations):
+        if time.perf_counter() - t0 > cfg.search_budget:
+            break
         tried += 1
         plans = _simulate(ids, paths, cfg, prio, static)
         if plans is None:
@@ -429,3 +515,22 @@ def plan_velocities(paths: dict, cfg: PlannerConfig) -> Plan:
     plan = best[1]
     plan.combinations_tried = tried
     return plan
+
+
+def _plan_prioritized(ids, paths, cfg, regions, pairs, static, bound) -> Plan:
+    from .prioritized_planning import search
+
+    res = search(ids, paths, cfg, regions, static, cfg.search_budget, cfg.max_simulations,
+                 round(bound / cfg.period))
+    if res.plans is None:
+        f = res.failure
+        stuck = ", ".join(map(str, f.get("stuck", []))) or "none"
+        where = ", ".join(f"{i} at {f['s'][i]:.2f} of {paths[i].length:.2f} m" for i in f.get("stuck", [])[:6])
+        raise Infeasible(f"prioritized planning found no feasible priorities over the {len(regions)} obstacles of "
+                         f"the {len(pairs)} interacting pairs in {res.simulations} simulations: barrels {stuck} "
+                         f"{'cannot even hold' if f.get('cause') == 'cannot hold' else 'are stuck'} in period "
+                         f"{f.get('period', '?')} ({where}); constraints: {cfg.safety_distance} m apart, "
+                         f"{cfg.min_beams} beams on every moving barrel, {cfg.lead_clearance} m from the lead, "
+                         f"within {cfg.max_periods} periods of {cfg.period} s")
+    return Plan(cfg, {i: res.plans[i] for i in ids}, [(r.i, r.j, w, *r.i_span, *r.j_span) for r, w in res.prio],
+                res.simulations)

@@ -214,8 +214,8 @@ def _show_point(p: Point) -> str:
 # --------------------------------------------------------------------------- assignment
 
 
-def bottleneck_assignment(cost: Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
-    """Barrel index per target minimising the latest completion time, ties by the least total (cost: barrels x targets, s, inf = impossible; thesis 6.3)."""
+def bottleneck_assignment(cost: Sequence[Sequence[float]] | np.ndarray, tie_cost=None) -> np.ndarray:
+    """Barrel index per target minimising the latest completion time, ties by the least total of tie_cost (default cost) (cost: barrels x targets, s, inf = impossible; thesis 6.3)."""
     c = np.array(cost, dtype=float)
     if c.ndim != 2:
         raise ValueError(f"cost must be a matrix of barrels x targets, got shape {c.shape}")
@@ -244,7 +244,10 @@ def bottleneck_assignment(cost: Sequence[Sequence[float]] | np.ndarray) -> np.nd
             hi = mid
         else:
             lo = mid + 1
-    allowed = np.where(c <= levels[hi], c, np.inf)
+    tie = c if tie_cost is None else np.array(tie_cost, dtype=float)
+    if tie.shape != c.shape:
+        raise ValueError(f"tie_cost has shape {tie.shape}, cost {c.shape}")
+    allowed = np.where(c <= levels[hi], tie, np.inf)
     targets, barrels = linear_sum_assignment(allowed.T)
     assignment = np.empty(n_targets, dtype=np.intp)
     assignment[targets] = barrels

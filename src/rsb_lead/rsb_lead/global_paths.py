@@ -47,6 +47,22 @@ class GlobalPath:
     def wheel_at(self, s) -> np.ndarray:
         return np.interp(s, self.table_s, self.table_wheel)
 
+    def move_end(self, s0: float, max_advance: float) -> float:
+        """The farthest arc length one period's move from s0 may reach: the time law spreads arc length, not wheel
+        travel, over the period, so the outer wheel's peak is the move's length times its steepest wheel travel per
+        metre (1 + |curvature| D/2); that product stays within max_advance."""
+        s, w = self.table_s, self.table_wheel
+        if s0 >= self.length - 1e-12:
+            return self.length
+        k0 = max(0, int(np.searchsorted(s, s0, side="right")) - 1)
+        slope = np.diff(w[k0:]) / np.maximum(np.diff(s[k0:]), 1e-12)
+        cm = np.maximum.accumulate(np.maximum(slope, 1.0))
+        over = np.flatnonzero((s[k0 + 1:] - s0) * cm > max_advance + 1e-12)
+        if not len(over):
+            return self.length
+        k = over[0]
+        return float(max(s[k0 + k] if k > 0 else s0, min(s[k0 + k + 1], s0 + max_advance / cm[k])))
+
     @property
     def length(self) -> float:
         return float(self.table_s[-1])
@@ -123,6 +139,57 @@ def plan_global_path(barrel_id: int, start, target, work_area, margin: float = 0
                 return path
     raise NoPath(f"barrel {barrel_id}: no parabola from ({start[0]:.2f}, {start[1]:.2f}) to "
                  f"({target[0]:.2f}, {target[1]:.2f}) stays inside the work area, for any turn in place")
+
+
+def path_periods(path: GlobalPath, max_advance: float) -> int:
+    """Command periods the path takes at best: one for its turn in place, then the longest moves (move_end)."""
+    n, s = (1 if path.turn != 0.0 else 0), 0.0
+    while s < path.length - 1e-9:
+        s = path.move_end(s, max_advance)
+        n += 1
+    return n
+
+
+def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, table_step: float = 0.01,
+                 track_width: float = RobotParams.track_width) -> list:
+    """The paths a barrel can take to its target with the existing commands (a turn in place, then a parabola):
+    the thesis's parabola after the smallest turn that makes it valid (3.3), and a turn onto the straight line to
+    the target, facing it or backing along it (the thesis's future work: better paths where the parabola is poor).
+    Every one stays inside the work area; empty when none does."""
+    out = []
+    try:
+        out.append(plan_global_path(barrel_id, start, target, work_area, margin, table_step=table_step,
+                                    track_width=track_width))
+    except NoPath:
+        pass
+    dx, dy = target[0] - start[0], target[1] - start[1]
+    if math.hypot(dx, dy) < 1e-3:
+        return out
+    bearing = math.atan2(dy, dx)
+    for heading in (bearing, bearing + math.pi):
+        turn = math.remainder(heading - start[2], 2 * math.pi)
+        if abs(turn) < 1e-9:
+            continue                       # the straight line without a turn is the parabola's own first candidate
+        try:
+            path = _build(barrel_id, start, target, start[2] + turn, turn, table_step, track_width)
+        except SingularPath:
+            continue
+        if _inside(path, work_area, margin):
+            out.append(path)
+    return out
+
+
+def fastest_path(barrel_id: int, start, target, work_area, max_advance: float, margin: float = 0.0,
+                 table_step: float = 0.01, track_width: float = RobotParams.track_width) -> GlobalPath:
+    """Of path_options, the one that completes in the fewest periods (then the least wheel travel): chosen by
+    completion time, not by rule. NoPath when there is none."""
+    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width)
+    if not opts:
+        raise NoPath(f"barrel {barrel_id}: no path from ({start[0]:.2f}, {start[1]:.2f}) to "
+                     f"({target[0]:.2f}, {target[1]:.2f}) stays inside the work area (parabola after any turn in "
+                     f"place, or turn and straight line)")
+    return min(opts, key=lambda p: (path_periods(p, max_advance),
+                                    float(p.table_wheel[-1]) + abs(p.turn) * track_width / 2.0))
 
 
 def _still(barrel_id: int, start) -> GlobalPath:

@@ -9,12 +9,13 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from rsb_common.scenario import Scenario
 
 from . import formation
 from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
-from .global_paths import NoPath, plan_global_path
+from .global_paths import NoPath, fastest_path, path_periods
 from .plan_validation import validate
 
 
@@ -46,9 +47,9 @@ def choose_targets(scenario: Scenario, cfg: PlannerConfig, starts: dict | None =
     return next(iter(target_assignments(scenario, cfg, starts, 1)))
 
 
-def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | None = None, limit: int = 8):
-    """The bottleneck assignment first, then other assignments in order of (slowest, total) travel time: the
-    velocity planner may find no order for the first (thesis 3.5: difficult situations). Fixed targets: one."""
+def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | None = None, limit: int = 3):
+    """The bottleneck assignment first (thesis 6.3), then the shortest ones within one, two ... periods more: the
+    velocity planner may find no plan for the first (thesis 3.5: difficult situations). Fixed targets: one."""
     starts = starts or {b.id: b.pose for b in scenario.barrels}
     if scenario.targets:
         yield {t.id: tuple(t.position) for t in scenario.targets}
@@ -59,25 +60,30 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
     for a, i in enumerate(ids):
         for b, p in enumerate(points):
             try:
-                path = plan_global_path(i, starts[i], p, scenario.world.work_area, track_width=cfg.track_width)
+                path = fastest_path(i, starts[i], p, scenario.world.work_area, cfg.max_advance,
+                                    track_width=cfg.track_width)
             except NoPath:
                 continue
-            # the time its outer wheel needs at the cubic law's mean speed (not rounded to periods: with
-            # whole periods most assignments tie, and the tie-break, the least total, would not see lengths)
-            cost[a, b] = path.table_wheel[-1] / cfg.max_advance * cfg.period + (cfg.period if path.turn else 0.0)
-    assignment = formation.bottleneck_assignment(cost)
-    first = tuple(int(a) for a in assignment)
+            cost[a, b] = path_periods(path, cfg.max_advance) * cfg.period     # its completion time alone
+    # Among the assignments with the least bottleneck (in whole periods, as the barrels move), the least total
+    # straight-line distance: a matching of least Euclidean length has no two segments crossing (else uncrossing
+    # them would shorten it), so the barrels' ways do not cross and none passes behind or through a placed one.
+    ends = np.array([starts[i][:2] for i in ids], float)
+    gaps = np.linalg.norm(ends[:, None] - np.asarray(points, float)[None], axis=-1)
+    first = formation.bottleneck_assignment(cost, tie_cost=np.where(np.isfinite(cost), gaps, np.inf))
+    bottleneck = float(cost[first, np.arange(len(points))].max())
     yield {ids[first[b]]: tuple(points[b]) for b in range(len(points))}
-    import itertools
-    if len(ids) > 7:                                   # 8! orders: keep to the bottleneck assignment
-        return
-    others = []
-    for perm in itertools.permutations(range(len(ids)), len(points)):
-        c = [cost[perm[b], b] for b in range(len(points))]
-        if perm != first and np.all(np.isfinite(c)):
-            others.append((max(c), sum(c), perm))
-    for _, _, perm in sorted(others)[: limit - 1]:
-        yield {ids[perm[b]]: tuple(points[b]) for b in range(len(points))}
+    # The isolated bottleneck is not the team's makespan: a crossing it needs may cost more in coordination than
+    # a period. Next, the shortest matchings that allow one, then two periods more per barrel.
+    seen = {tuple(first)}
+    for extra in range(1, limit):
+        allowed = np.where(cost <= bottleneck + extra * cfg.period + 1e-9, gaps, np.inf)
+        rows, cols = linear_sum_assignment(allowed.T)
+        assignment = np.empty(len(points), dtype=int)
+        assignment[rows] = cols
+        if tuple(assignment) not in seen:
+            seen.add(tuple(assignment))
+            yield {ids[assignment[b]]: tuple(points[b]) for b in range(len(points))}
 
 
 def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: dict | None = None,
@@ -96,7 +102,8 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
         paths = {}
         for i in sorted(starts):
             target = targets.get(i, starts[i][:2])             # a barrel without a target stays
-            paths[i] = plan_global_path(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+            paths[i] = fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
+                                    track_width=cfg.track_width)
         try:
             plan = plan_velocities(paths, cfg)
             break
@@ -123,4 +130,5 @@ def plan_document(result: PlanResult, dt: float = 0.1) -> dict:
             "lower_bound_s": result.plan.lower_bound(), "min_separation_m": v["min_separation_m"],
             "in_work_area": v["in_work_area"], "visibility_ok": v["visibility_ok"], "speed_ok": v["speed_ok"],
             "priorities": [list(p) for p in result.plan.priorities],
-            "combinations_tried": result.plan.combinations_tried, "plan_time_s": result.plan_time_s}
+            "combinations_tried": result.plan.combinations_tried, "mode": result.plan.config.mode,
+            "plan_time_s": result.plan_time_s}

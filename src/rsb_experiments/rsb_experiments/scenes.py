@@ -1,0 +1,142 @@
+"""Scenario generation (thesis 6.3's field test, scaled up): a lane closure or a seeded random scene for N barrels, as a scenario document the loader accepts.
+
+A closure scene is the field test's road (REP-103 map frame, x along the road, y to the left): curb
+at y = -5 m, the closed right lane from y = -3 to 0, the open lane from 0 to 3. The barrels are staged
+on the shoulder (one row 1.1 m apart along the road, two rows 0.9 m apart above 20 barrels), as a crew drops them, and
+the goal is the MUTCD merging taper with its tangent (rsb_lead.formation), scaled so that the device
+spacing is `spacing` m. The lead's laser stands across the road at the median, in the middle of the
+formation, looking back across it. A random scene puts starts and targets at seeded random places in
+the half disc that one laser sees with enough beams on every barrel.
+
+Both kinds keep every barrel within the laser's `visible_range`: the range at which a barrel still
+covers min_beams + 2 beams at the chosen resolution (a 0.5 m drum at 0.25 deg: 22.9 m). One fixed
+LMS200 cannot see a longer formation; that needs a lead that moves along the road.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from rsb_common.scenario import RobotParams, load_scenario_dict
+from rsb_lead import formation
+from rsb_common.scenario import LaneClosure
+
+CURB_Y, EDGE_Y, FAR_Y, MEDIAN_Y = -5.0, -3.0, 0.0, 3.0     # m, the field test's road
+STAGING_DX, STAGING_ROWS_Y = 1.1, (-4.3, -3.4)               # m: along the road; the rows on the shoulder
+ONE_ROW_MAX = 20              # barrels staged in one row; more in two (the row by the lane leaves first)
+BEAMS_NEEDED = 3 + 2          # beams a moving barrel must cover: the lead's min_beams, +1 planner margin, +1 quantization
+
+
+def visible_range(resolution_deg: float, radius: float = RobotParams.radius, beams: int = BEAMS_NEEDED) -> float:
+    """Largest range (m) at which a barrel of `radius` spans `beams` beams of `resolution_deg` (thesis 3.4.4)."""
+    return radius / math.sin(math.radians(beams * resolution_deg) / 2.0)
+
+
+def _doc(name: str, seed: int, work_area, laser_pose, resolution_deg: float, barrels, goal: dict,
+         features=()) -> dict:
+    return {
+        "name": name, "seed": int(seed),
+        "world": {"work_area": [[round(float(x), 4), round(float(y), 4)] for x, y in work_area],
+                  "features": list(features)},
+        "laser": {"pose": [round(float(v), 4) for v in laser_pose], "resolution_deg": resolution_deg,
+                  "max_range": 32.0},
+        "robot": {"radius": RobotParams.radius, "max_speed": RobotParams.max_speed,
+                  "safety_distance": RobotParams.safety_distance},
+        "barrels": [{"id": i + 1, "pose": [round(float(x), 4), round(float(y), 4), round(float(yaw), 4)]}
+                    for i, (x, y, yaw) in enumerate(barrels)],
+        "goal": goal,
+    }
+
+
+def closure_scene(n: int, speed_mph: float = 45.0, lane_width: float = 3.0, spacing: float = 1.0,
+                  resolution_deg: float = 0.25, per_row: int | None = None, seed: int = 7) -> dict:
+    """N barrels staged on the shoulder close the right lane: the merging taper, then its tangent, `spacing` m
+    between devices along the road (scale = spacing / S ft)."""
+    if n < 2:
+        raise ValueError(f"a closure scene needs at least 2 barrels, got {n}")
+    scale = spacing / formation.device_spacing_m(speed_mph)
+    if scale > 1.0:
+        raise ValueError(f"spacing {spacing} m is more than the MUTCD spacing at {speed_mph} mph "
+                         f"({formation.device_spacing_m(speed_mph):.2f} m): scale would exceed 1")
+    closure = LaneClosure(side="right", lane_width=lane_width, speed_mph=speed_mph, start_x=0.0,
+                          edge_y=EDGE_Y, lanes=2, scale=scale)
+    targets = np.asarray(formation.merging_taper(closure, n))
+    x0, x1 = float(targets[:, 0].min()), float(targets[:, 0].max())
+    mid = (x0 + x1) / 2.0
+    rows = len(STAGING_ROWS_Y)
+    per_row = per_row or (n if n <= ONE_ROW_MAX else math.ceil(n / rows))
+    k = np.arange(n)
+    row = k // per_row
+    if row.max() >= rows:
+        raise ValueError(f"{n} barrels do not fit {rows} staging rows of {per_row}")
+    in_row = k % per_row
+    count = np.minimum(per_row, n - row * per_row)
+    xs = mid + STAGING_DX * (in_row - (count - 1) / 2.0)
+    starts = np.column_stack([xs, np.asarray(STAGING_ROWS_Y)[row], np.zeros(n)])
+    laser = (mid, MEDIAN_Y, -math.pi / 2)
+    reach = visible_range(resolution_deg)
+    pts = np.vstack([targets, starts[:, :2]])
+    far = float(np.max(np.hypot(pts[:, 0] - laser[0], pts[:, 1] - laser[1])))
+    if far > reach:
+        raise ValueError(f"{n} barrels: the formation and the staging rows reach {far:.1f} m from the laser, beyond "
+                         f"the {reach:.1f} m at which a barrel covers {BEAMS_NEEDED} beams of {resolution_deg} deg; "
+                         f"one fixed laser cannot see it (a smaller spacing, a finer resolution, or a moving lead)")
+    lo, hi = min(x0, xs.min()) - 2.0, max(x1, xs.max()) + 2.0
+    work_area = [(lo, CURB_Y), (hi, CURB_Y), (hi, FAR_Y + 0.3), (lo, FAR_Y + 0.3)]
+    features = [{"kind": "line", "points": [[round(lo, 3), CURB_Y], [round(hi, 3), CURB_Y]], "label": "curb"}]
+    goal = {"lane_closure": {"side": "right", "lane_width": lane_width, "speed_mph": speed_mph, "start_x": 0.0,
+                             "edge_y": EDGE_Y, "lanes": 2, "scale": float(scale)}}
+    return _doc(f"closure-{n}", seed, work_area, laser, resolution_deg, starts, goal, features)
+
+
+def random_scene(n: int, seed: int, resolution_deg: float = 0.25, min_gap: float = 1.2) -> dict:
+    """N barrels with seeded random start poses and targets, every point at least `min_gap` m from every other, in
+    the half disc in front of the laser where it sees a barrel with enough beams."""
+    rng = np.random.default_rng(seed)
+    reach = visible_range(resolution_deg) - 1.0
+    near = 1.5                                     # m, clear of the lead robot at the laser
+    pts = np.empty((0, 2))
+    tries = 0
+    while len(pts) < 2 * n:
+        tries += 1
+        if tries > 200:
+            raise ValueError(f"cannot place {2 * n} points {min_gap} m apart within {reach:.1f} m of the laser")
+        r = np.sqrt(rng.uniform(near**2, reach**2, 4 * n))
+        a = rng.uniform(0.15, math.pi - 0.15, 4 * n)
+        cand = np.column_stack([r * np.cos(a), r * np.sin(a)])
+        for c in cand:
+            if c[1] < near:
+                continue
+            if len(pts) and np.min(np.hypot(*(pts - c).T)) < min_gap:
+                continue
+            pts = np.vstack([pts, c])
+            if len(pts) == 2 * n:
+                break
+    starts = np.column_stack([pts[:n], rng.uniform(-math.pi, math.pi, n)])
+    # each barrel's target: the matching of least total distance (no two straight ways cross), as an operator
+    # would give them, rather than a random pairing across the whole area
+    from scipy.optimize import linear_sum_assignment
+    _, match = linear_sum_assignment(np.linalg.norm(pts[:n, None] - pts[None, n:], axis=-1))
+    targets = pts[n:][match]
+    work_area = [(-reach - 1, 0.6), (reach + 1, 0.6), (reach + 1, reach + 1), (-reach - 1, reach + 1)]
+    goal = {"targets": [{"id": i + 1, "position": [round(float(x), 4), round(float(y), 4)]}
+                        for i, (x, y) in enumerate(targets)]}
+    return _doc(f"random-{n}-seed{seed}", seed, work_area, (0.0, 0.0, math.pi / 2), resolution_deg, starts, goal)
+
+
+def scenario_of(doc: dict, source: str = "<generated>"):
+    """The loader's Scenario of a generated document (it must pass every check a file does)."""
+    return load_scenario_dict(doc, source)
+
+
+def write_scene(doc: dict, path: Path, header: str) -> None:
+    """Write the document as YAML after the loader has accepted it; refuses to overwrite."""
+    scenario_of(doc, str(path))
+    path = Path(path)
+    if path.exists():
+        raise ValueError(f"{path}: already exists")
+    text = "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(doc, sort_keys=False)
+    path.write_text(text)

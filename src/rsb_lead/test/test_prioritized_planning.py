@@ -1,0 +1,113 @@
+"""Prioritized planning in coordination space: the spatial filters are exact supersets, and the scalable mode plans what the exhaustive search plans, and more."""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from rsb_common.scenario import load_scenario
+from rsb_lead import coordination_space as cs
+from rsb_lead.coordination_space import Infeasible, PlannerConfig, obstacle_regions, plan_velocities
+from rsb_lead.global_paths import plan_global_path
+from rsb_lead.planner import config_for, plan_scenario
+from rsb_lead.prioritized_planning import arrival_priorities
+
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
+FIELD = SCENARIOS / "lane_closure_field_test.yaml"
+
+
+def _all_pairs(paths, cfg, pts, apart):
+    return list(itertools.combinations(sorted(paths), 2))
+
+
+def _all_neighbours(ids, here, cfg, apart, wide):
+    return {i: [j for j in ids if j != i] for i in ids}
+
+
+def _field_paths(mode="exhaustive"):
+    sc = load_scenario(FIELD)
+    cfg = config_for(sc, mode=mode)
+    res = plan_scenario(sc, cfg)
+    return {i: b.path for i, b in res.plan.barrels.items()}, cfg, res
+
+
+def test_interacting_pairs_filter_loses_no_obstacle(monkeypatch):
+    """The k-d tree and bearing sweep keep every pair whose coordination space has an obstacle: the regions are
+    those of all pairs, on the field test and a crowded random scene."""
+    from rsb_experiments.scenes import random_scene, scenario_of
+    paths, cfg, _ = _field_paths()
+    sc = scenario_of(random_scene(12, seed=3))
+    rcfg = config_for(sc)
+    rpaths = {b.id: plan_global_path(b.id, b.pose, t.position, sc.world.work_area, track_width=rcfg.track_width)
+              for b, t in zip(sc.barrels, sc.targets, strict=True)}
+    for p, c in ((paths, cfg), (rpaths, rcfg)):
+        filtered = obstacle_regions(p, c)
+        monkeypatch.setattr(cs, "interacting_pairs", _all_pairs)
+        full = obstacle_regions(p, c)
+        monkeypatch.undo()
+        assert filtered == full and full
+    assert len(cs.interacting_pairs(rpaths, rcfg, {i: q.points(cs._grid(q, 0.1)) for i, q in rpaths.items()}, 1.1)) \
+        < math.comb(12, 2)                        # it does filter
+
+
+def test_neighbour_filter_gives_the_same_plan(monkeypatch):
+    """The simulation's per-period neighbour filter is exact: with every barrel as a neighbour the exhaustive plan
+    of the field test is the same, period by period."""
+    paths, cfg, res = _field_paths()
+    monkeypatch.setattr(cs, "_neighbours", _all_neighbours)
+    again = plan_velocities(paths, cfg)
+    assert {i: b.segments for i, b in again.barrels.items()} == {i: b.segments for i, b in res.plan.barrels.items()}
+
+
+def test_prioritized_matches_the_exhaustive_search_on_the_field_test():
+    """Five barrels: the scalable mode's plan validates and is no slower than the thesis's exhaustive search."""
+    _, _, exhaustive = _field_paths("exhaustive")
+    _, _, prioritized = _field_paths("prioritized")
+    assert prioritized.validation["ok"], prioritized.validation["problems"]
+    assert prioritized.plan.makespan <= exhaustive.plan.makespan
+    assert prioritized.plan.combinations_tried <= 5        # simulations, not 2^k combinations
+
+
+def test_first_come_first_served_priorities():
+    """The obstacle holding the crossing goes to the barrel that reaches it first (1 is 2 m from the crossing, 2 is
+    6 m from it; the laser's view from behind merges the crossing with 2's occlusion of 1)."""
+    cfg = PlannerConfig(laser_pose=(0.0, -10.0, math.pi / 2), lead_clearance=0.0)
+    area = [(-20.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-20.0, 20.0)]
+    paths = {1: plan_global_path(1, (0.0, 0.0, 0.0), (4.0, 0.0), area),
+             2: plan_global_path(2, (2.0, -6.0, math.pi / 2), (2.0, 6.0), area)}
+    prio = arrival_priorities(obstacle_regions(paths, cfg), paths, cfg)
+    crossing = [r for r, _ in prio.items() if r.i_span[0] <= 2.0 <= r.i_span[1] and r.j_span[0] <= 6.0 <= r.j_span[1]]
+    assert len(crossing) == 1 and prio[crossing[0]] == 1
+    assert crossing[0].i_span[0] < crossing[0].j_span[0]
+
+
+@pytest.mark.parametrize("n", [10, 20])
+def test_closures_the_exhaustive_search_refuses_are_planned_and_validated(n):
+    """Generated 10- and 20-barrel closures (which 256 exhaustive combinations could not plan) plan in the
+    prioritized mode and pass the independent validator."""
+    from rsb_experiments.scenes import closure_scene, scenario_of
+    sc = scenario_of(closure_scene(n))
+    res = plan_scenario(sc)
+    assert res.validation["ok"], res.validation["problems"]
+    assert len(res.targets) == n and res.plan.makespan > 0
+
+
+def test_refusal_names_the_constraint_and_the_barrels():
+    """Two barrels that must swap places along a strip too narrow to pass: refused, naming both and the rules."""
+    strip = [(-1.0, -0.5), (8.0, -0.5), (8.0, 0.5), (-1.0, 0.5)]
+    cfg = PlannerConfig(laser_pose=(3.5, -6.0, math.pi / 2), lead_clearance=0.0, max_periods=12)
+    paths = {1: plan_global_path(1, (0.0, 0.0, 0.0), (6.0, 0.0), strip),
+             2: plan_global_path(2, (6.0, 0.0, math.pi), (0.0, 0.0), strip)}
+    with pytest.raises(Infeasible, match=r"barrels 1, 2 .*0.8 m apart.*beams on every moving barrel"):
+        plan_velocities(paths, cfg)
+    with pytest.raises(Infeasible, match="1-2"):
+        plan_velocities(paths, replace(cfg, mode="exhaustive"))
+
+
+def test_unknown_mode_is_refused():
+    paths, cfg, _ = _field_paths()
+    with pytest.raises(ValueError, match="planner mode must be one of prioritized, exhaustive, got 'fast'"):
+        plan_velocities(paths, replace(cfg, mode="fast"))
