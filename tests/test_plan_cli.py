@@ -11,6 +11,29 @@ from rsb_common.scenario import load_scenario
 from conftest import REPO, rsb
 
 
+def test_scenario_generate_then_plan(tmp_path):
+    """`rsb scenario generate` writes closures the loader accepts (10 and 20 barrels in one row, 40 in two), a random
+    scene, and refuses what one laser cannot see; `rsb plan` plans the 10-barrel closure, validated."""
+    for n in (10, 20, 40):
+        out = tmp_path / f"closure{n}.yaml"
+        proc = rsb("scenario", "generate", "--barrels", n, "-o", out, check=True)
+        assert f"{n} barrels close the right lane" in proc.stdout
+        sc = load_scenario(out)
+        assert len(sc.barrels) == n and sc.lane_closure is not None and sc.laser.resolution_deg == 0.25
+    rand = tmp_path / "random.yaml"
+    rsb("scenario", "generate", "--barrels", 12, "--kind", "random", "--seed", 4, "-o", rand, check=True)
+    assert len(load_scenario(rand).targets) == 12
+    again = rsb("scenario", "generate", "--barrels", 12, "--kind", "random", "-o", rand)
+    assert again.returncode == 1 and "already exists" in again.stderr
+    far = rsb("scenario", "generate", "--barrels", 50, "-o", tmp_path / "c50.yaml")
+    assert far.returncode == 1 and "beyond the 22.9 m" in far.stderr and not (tmp_path / "c50.yaml").exists()
+    plan = tmp_path / "plan.json"
+    proc = rsb("plan", tmp_path / "closure10.yaml", "--json", plan, check=True)
+    doc = json.loads(plan.read_text())
+    assert doc["mode"] == "prioritized" and doc["in_work_area"] and doc["visibility_ok"] and doc["speed_ok"]
+    assert len(doc["barrels"]) == 10
+
+
 @pytest.mark.parametrize("name", ["lane_closure_field_test.yaml", "default.yaml", "targets_small.yaml"])
 def test_rsb_plan_writes_a_valid_plan(tmp_path, name):
     out = tmp_path / "plan.json"

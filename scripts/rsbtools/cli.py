@@ -100,6 +100,9 @@ def _parser() -> argparse.ArgumentParser:
         c = sub.add_parser(name, help=f"{what}: {', '.join(registry)}")
         c.add_argument("name", choices=sorted(registry))
         c.add_argument("--json", default=None, help="write the figures to this JSON file")
+        if name == "bench":
+            c.add_argument("--sizes", type=int, nargs="+", default=None,
+                           help="plan: team sizes N (default 5 10 20 50 100)")
         if name == "experiment":
             c.add_argument("--runs", type=int, default=100, help="repeat: number of runs (default 100)")
             c.add_argument("--scheme", default=None,

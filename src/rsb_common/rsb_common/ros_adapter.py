@@ -139,12 +139,20 @@ def run_node(make_node, args=None, name: str = "rsb") -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # a second signal while a callback was running
     finally:
+        # Each shutdown step is timed on stderr (the run's log): a supervisor that escalates to SIGTERM after its
+        # grace period then shows which step a node was still in.
+        import time
+        t0 = time.monotonic()
+        print(f"[{name}] stopping", file=sys.stderr, flush=True)
         if node is not None:
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - best effort at exit
                 pass
+        t1 = time.monotonic()
         rclpy.try_shutdown()
+        print(f"[{name}] stopped: node destroyed in {t1 - t0:.2f} s, rclpy shut down in {time.monotonic() - t1:.2f} s",
+              file=sys.stderr, flush=True)
     sys.stdout.flush()
     return code
 

@@ -20,9 +20,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from rsb_common.scenario import RobotParams, load_scenario_dict
+from rsb_common.scenario import LaneClosure, RobotParams, load_scenario_dict
 from rsb_lead import formation
-from rsb_common.scenario import LaneClosure
 
 CURB_Y, EDGE_Y, FAR_Y, MEDIAN_Y = -5.0, -3.0, 0.0, 3.0     # m, the field test's road
 STAGING_DX, STAGING_ROWS_Y = 1.1, (-4.3, -3.4)               # m: along the road; the rows on the shoulder
@@ -76,7 +75,7 @@ def closure_scene(n: int, speed_mph: float = 45.0, lane_width: float = 3.0, spac
     count = np.minimum(per_row, n - row * per_row)
     xs = mid + STAGING_DX * (in_row - (count - 1) / 2.0)
     starts = np.column_stack([xs, np.asarray(STAGING_ROWS_Y)[row], np.zeros(n)])
-    laser = (mid, MEDIAN_Y, -math.pi / 2)
+    laser = (float(mid), MEDIAN_Y, -math.pi / 2)
     reach = visible_range(resolution_deg)
     pts = np.vstack([targets, starts[:, :2]])
     far = float(np.max(np.hypot(pts[:, 0] - laser[0], pts[:, 1] - laser[1])))
@@ -86,6 +85,7 @@ def closure_scene(n: int, speed_mph: float = 45.0, lane_width: float = 3.0, spac
                          f"one fixed laser cannot see it (a smaller spacing, a finer resolution, or a moving lead)")
     lo, hi = min(x0, xs.min()) - 2.0, max(x1, xs.max()) + 2.0
     work_area = [(lo, CURB_Y), (hi, CURB_Y), (hi, FAR_Y + 0.3), (lo, FAR_Y + 0.3)]
+    lo, hi = float(lo), float(hi)
     features = [{"kind": "line", "points": [[round(lo, 3), CURB_Y], [round(hi, 3), CURB_Y]], "label": "curb"}]
     goal = {"lane_closure": {"side": "right", "lane_width": lane_width, "speed_mph": speed_mph, "start_x": 0.0,
                              "edge_y": EDGE_Y, "lanes": 2, "scale": float(scale)}}

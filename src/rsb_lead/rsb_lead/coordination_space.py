@@ -282,7 +282,7 @@ def interacting_pairs(paths: dict, cfg: PlannerConfig, pts: dict, apart: float) 
     owner = np.concatenate([np.full(len(pts[i]), k) for k, i in enumerate(ids)])
     tree = cKDTree(np.vstack([pts[i] for i in ids]))
     close = tree.query_pairs(apart, output_type="ndarray")
-    pairs = {(min(a, b), max(a, b)) for a, b in zip(owner[close[:, 0]], owner[close[:, 1]]) if a != b}
+    pairs = {(min(a, b), max(a, b)) for a, b in zip(owner[close[:, 0]], owner[close[:, 1]], strict=True) if a != b}
     wide = cfg.radius + cfg.occlusion_margin
     lo, hi, moves = np.empty(len(ids)), np.empty(len(ids)), np.empty(len(ids), bool)
     for k, i in enumerate(ids):
@@ -387,11 +387,12 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
         for a, b in edges:
             higher[b].add(a)
         motion = {}                                                     # decided this period: (xy (Q, 2), moving)
+        blocked = {}                                                    # who kept a holding barrel from its move
         progressed = False
         here = {j: paths[j].points(s_now[j]) for j in ids}
         near = _neighbours(ids, here, cfg, apart, wide)
 
-        def now_xy(j):
+        def now_xy(j, motion=motion, here=here):
             return motion[j] if j in motion else (np.broadcast_to(here[j], (cfg.samples, 2)), False)
 
         for i in order:
@@ -428,7 +429,7 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             if ways:
                 way = np.vstack(ways)
                 ends_xy = xy[:, -1]                                            # (K, 2)
-                parks = (np.linalg.norm(ends_xy[:, None] - way[None], axis=-1) < cfg.safety_distance).any(axis=1)
+                parks = (np.linalg.norm(ends_xy[:, None] - way[None], axis=-1) < apart).any(axis=1)
                 hides = (interval_visible_beams(cfg, way[None], [ends_xy[:, None]], wide) < need).any(axis=1)
                 ok &= ~((parks | hides) & np.array([kind == "move" for kind, *_ in cands]))
             first = np.flatnonzero(ok)
@@ -442,6 +443,9 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
                 if report is not None:
                     report.update(s=dict(s_now), stuck=[i], cause="cannot hold", period=_period)
                 return None
+            if chosen[0] == "hold" and not done(i):
+                blocked[i] = _blockers(cfg, xy[-2] if turned[i] else xy[0], i, near, now_xy, higher[i], corridor,
+                                       grid_s, s_now, done, apart, wide, need)
             segs[i].append(chosen)
             progressed |= chosen[0] != "hold"
             if chosen[0] == "turn":
@@ -453,8 +457,38 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
         print(f"deadlock: {s_now} turned {turned}")
     if report is not None:
         report.update(s=dict(s_now), stuck=[i for i in ids if not done(i)], period=_period,
-                      cause="cycle" if order is None else "deadlock")
+                      cause="cycle" if order is None else "deadlock", blockers=blocked if order is not None else {})
     return None
+
+
+def _blockers(cfg, xy, i, near, now_xy, higher, corridor, grid_s, s_now, done, apart, wide, need) -> set:
+    """The barrels that forbid barrel i its shortest move xy (Q, 2) this period: too close, hiding it, hidden by it
+    while they move, or whose remaining way it would park in."""
+    out = set()
+    alone = interval_visible_beams(cfg, xy, []) >= need
+    for j in near[i]:
+        oxy, omoving = now_xy(j)
+        if (np.linalg.norm(oxy - xy, axis=-1) < apart).any():
+            out.add(j)
+        elif (alone & (interval_visible_beams(cfg, xy, [oxy], wide) < need)).any():
+            out.add(j)
+        elif omoving:
+            rest = [now_xy(m)[0] for m in near[j] if m != i]
+            if ((interval_visible_beams(cfg, oxy, rest + [xy], wide) < need)
+                    & (interval_visible_beams(cfg, oxy, rest, wide) >= need)).any():
+                out.add(j)
+    if not out and alone.any():                  # hidden by several together: each that takes beams from it
+        for j in near[i]:
+            if (interval_visible_beams(cfg, xy, [now_xy(j)[0]], wide) < interval_visible_beams(cfg, xy, [])).any():
+                out.add(j)
+    for j in higher:
+        if done(j) or j in out:
+            continue
+        way = corridor[j][grid_s[j] >= s_now[j]]
+        if len(way) and ((np.linalg.norm(way - xy[-1], axis=-1) < apart).any()
+                         or (interval_visible_beams(cfg, way, [xy[-1]], wide) < need).any()):
+            out.add(j)
+    return out
 
 
 def _neighbours(ids: list, here: dict, cfg: PlannerConfig, apart: float, wide: float) -> dict:

@@ -21,6 +21,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from .coordination_space import PlannerConfig, Region, _active_order, _simulate
 
 
@@ -37,34 +39,38 @@ def _reach(path, s: float, cfg: PlannerConfig) -> float:
     return (1.0 if path.turn != 0.0 else 0.0) + float(path.wheel_at(s)) / cfg.max_advance
 
 
-END_SLACK = 0.15      # m: an obstacle this close to a path's end holds the barrel standing at its target
-
-
-def _precedence(regions: list, paths: dict) -> dict:
-    """(a, b) -> votes that a should move before b, read off each obstacle: a barrel standing at its start inside
-    it should leave first, a barrel standing at its target inside it should arrive last (it would block or hide
-    the other there)."""
+def _precedence(regions: list, paths: dict, cfg: PlannerConfig) -> dict:
+    """(a, b) -> votes that a should move before b, from the geometry of each interacting pair: a barrel whose start
+    lies in the other's way (closer to its path than the separation, or hiding part of it from the laser) should
+    leave first; one whose target lies in the other's way should arrive after it has passed."""
+    from .coordination_space import _grid, interval_visible_beams
+    apart = cfg.safety_distance + cfg.separation_margin
+    wide = cfg.radius + cfg.occlusion_margin
+    need = cfg.min_beams + cfg.beam_margin
+    way = {i: paths[i].points(_grid(paths[i], 0.1)) for i in paths}
     votes: dict = {}
 
-    def vote(a, b):
-        votes[(a, b)] = votes.get((a, b), 0) + 1
+    def in_way(point, j) -> bool:
+        if paths[j].length < 1e-6:
+            return False
+        pts = way[j]
+        return bool((np.linalg.norm(pts - point, axis=-1) < apart).any()
+                    or (interval_visible_beams(cfg, pts, [np.asarray(point)], wide) < need).any())
 
-    for r in regions:
-        for me, other, span in ((r.i, r.j, r.i_span), (r.j, r.i, r.j_span)):
-            at_start = span[0] <= 1e-9
-            at_end = span[1] >= paths[me].length - END_SLACK
-            if at_start and not at_end:
-                vote(me, other)
-            elif at_end and not at_start:
-                vote(other, me)
+    for a, b in sorted({(r.i, r.j) for r in regions}):
+        for me, other in ((a, b), (b, a)):
+            if in_way(paths[me].points(0.0), other):
+                votes[(me, other)] = votes.get((me, other), 0) + 1
+            if in_way(paths[me].points(paths[me].length), other):
+                votes[(other, me)] = votes.get((other, me), 0) + 1
     return votes
 
 
-def conflict_order(ids: list, regions: list, paths: dict) -> list:
+def conflict_order(ids: list, regions: list, paths: dict, cfg: PlannerConfig) -> list:
     """A total order of the barrels from the conflict and occlusion structure: the precedence votes' net tournament,
     ordered by the greedy feedback-arc-set heuristic of Eades, Lin & Smyth (1993), so the fewest votes are broken;
     ties by the longer path first."""
-    votes = _precedence(regions, paths)
+    votes = _precedence(regions, paths, cfg)
     net = {}
     for (a, b), v in votes.items():
         w = v - votes.get((b, a), 0)
@@ -131,7 +137,7 @@ def search(ids: list, paths: dict, cfg: PlannerConfig, regions: list, static, bu
            max_simulations: int, bound_periods: int | None = None) -> SearchResult:
     """Find a feasible combination (repair) and improve it within budget_s and max_simulations."""
     t0 = time.perf_counter()
-    prio = order_priorities(regions, conflict_order(ids, regions, paths))
+    prio = order_priorities(regions, conflict_order(ids, regions, paths, cfg))
     sims = 0
 
     def run(p):
@@ -147,8 +153,13 @@ def search(ids: list, paths: dict, cfg: PlannerConfig, regions: list, static, bu
         arrived = {i for i in ids if paths[i].length - s[i] < 1e-9}
         # obstacles a stuck barrel loses, first those whose winner cannot get out of the way (it has arrived and
         # stands in it, or is stuck too), then the nearest to where the two stand
-        cands = [r for r in regions if r not in tabu and not r.passed(s[r.i], s[r.j]) and _swap(r, prio[r]) in stuck]
-        cands.sort(key=lambda r: (prio[r] not in arrived | stuck,
+        blockers = report.get("blockers", {})
+        blocking = {(min(a, b), max(a, b)) for a, bs in blockers.items() for b in bs}
+        cands = [r for r in regions if r not in tabu and not r.passed(s[r.i], s[r.j])
+                 and ((r.i, r.j) in blocking or _swap(r, prio[r]) in stuck)]
+        # the obstacles between a stuck barrel and the one that keeps it from moving first, then those a stuck
+        # barrel loses to one that cannot get out of the way, the nearest to where they stand first
+        cands.sort(key=lambda r: ((r.i, r.j) not in blocking, prio[r] not in arrived | stuck,
                                   max(r.i_span[0] - s[r.i], 0.0) + max(r.j_span[0] - s[r.j], 0.0)))
         trial = None
         for r in cands:
