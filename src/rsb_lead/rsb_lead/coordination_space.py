@@ -512,19 +512,20 @@ _DEBUG = False
 MODES = ("prioritized", "exhaustive")
 
 
-def plan_velocities(paths: dict, cfg: PlannerConfig) -> Plan:
-    """Thesis 3.4.5: a feasible priority combination (the fastest found) and every barrel's periods."""
+def plan_velocities(paths: dict, cfg: PlannerConfig, options: dict | None = None) -> Plan:
+    """Thesis 3.4.5: a feasible priority combination (the fastest found) and every barrel's periods. options (the
+    prioritized mode): id -> other paths a barrel may take instead (global_paths.path_options)."""
     if cfg.mode not in MODES:
         raise ValueError(f"planner mode must be one of {', '.join(MODES)}, got {cfg.mode!r}")
     ids = sorted(paths)
-    regions = obstacle_regions(paths, cfg)
-    pairs = sorted({(r.i, r.j) for r in regions})
     static = None
     if cfg.lead_clearance > 0.0:
         static = (np.asarray(cfg.laser_pose[:2], float), cfg.lead_clearance)
-    bound = executable_bound(paths, cfg)
     if cfg.mode == "prioritized":
-        return _plan_prioritized(ids, paths, cfg, regions, pairs, static, bound)
+        return _plan_prioritized(ids, paths, cfg, static, options)
+    regions = obstacle_regions(paths, cfg)
+    pairs = sorted({(r.i, r.j) for r in regions})
+    bound = executable_bound(paths, cfg)
     best = None
     tried = 0
     t0 = time.perf_counter()
@@ -551,20 +552,16 @@ def plan_velocities(paths: dict, cfg: PlannerConfig) -> Plan:
     return plan
 
 
-def _plan_prioritized(ids, paths, cfg, regions, pairs, static, bound) -> Plan:
-    from .prioritized_planning import search
+def _plan_prioritized(ids, paths, cfg, static, options) -> Plan:
+    from .prioritized_planning import plan_in_order
 
-    res = search(ids, paths, cfg, regions, static, cfg.search_budget, cfg.max_simulations,
-                 round(bound / cfg.period))
+    if options is not None:
+        options = {i: [paths[i]] + [p for p in options.get(i, []) if p is not paths[i]] for i in ids}
+    res = plan_in_order(ids, paths, cfg, static, cfg.search_budget, cfg.max_simulations, options)
     if res.plans is None:
-        f = res.failure
-        stuck = ", ".join(map(str, f.get("stuck", []))) or "none"
-        where = ", ".join(f"{i} at {f['s'][i]:.2f} of {paths[i].length:.2f} m" for i in f.get("stuck", [])[:6])
-        raise Infeasible(f"prioritized planning found no feasible priorities over the {len(regions)} obstacles of "
-                         f"the {len(pairs)} interacting pairs in {res.simulations} simulations: barrels {stuck} "
-                         f"{'cannot even hold' if f.get('cause') == 'cannot hold' else 'are stuck'} in period "
-                         f"{f.get('period', '?')} ({where}); constraints: {cfg.safety_distance} m apart, "
-                         f"{cfg.min_beams} beams on every moving barrel, {cfg.lead_clearance} m from the lead, "
-                         f"within {cfg.max_periods} periods of {cfg.period} s")
-    return Plan(cfg, {i: res.plans[i] for i in ids}, [(r.i, r.j, w, *r.i_span, *r.j_span) for r, w in res.prio],
-                res.simulations)
+        by = ", ".join(map(str, sorted(res.blockers))) or "none of the others (the laser's own view or the lead)"
+        raise Infeasible(f"prioritized planning found no motion for barrel {res.failed} in {res.simulations} orders "
+                         f"of the {len(ids)} barrels: blocked by barrels {by}; constraints: "
+                         f"{cfg.safety_distance} m apart, {cfg.min_beams} beams on every moving barrel, "
+                         f"{cfg.lead_clearance} m from the lead, within {cfg.max_periods} periods of {cfg.period} s")
+    return Plan(cfg, {i: res.plans[i] for i in ids}, [], res.simulations)

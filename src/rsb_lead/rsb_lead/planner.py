@@ -15,7 +15,7 @@ from rsb_common.scenario import Scenario
 
 from . import formation
 from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
-from .global_paths import NoPath, fastest_path, path_periods
+from .global_paths import NoPath, fastest_path, path_options, path_periods
 from .plan_validation import validate
 
 
@@ -99,13 +99,14 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     for targets in target_assignments(scenario, cfg, starts):
         if len(targets) > len(starts):
             raise ValueError(f"{len(targets)} targets but {len(starts)} barrels")
-        paths = {}
+        paths, options = {}, {}
         for i in sorted(starts):
             target = targets.get(i, starts[i][:2])             # a barrel without a target stays
             paths[i] = fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
                                     track_width=cfg.track_width)
+            options[i] = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
         try:
-            plan = plan_velocities(paths, cfg)
+            plan = plan_velocities(paths, cfg, options)
             break
         except Infeasible as exc:
             first_error = first_error or exc

@@ -1,20 +1,20 @@
-"""Prioritized planning in coordination space (thesis 3.4.5 with one priority combination, chosen first come first served and repaired by priority swaps, instead of all 2^k).
+"""Prioritized planning in coordination space (thesis 3.4.5 with one order of the barrels instead of all 2^k priority combinations): each barrel in turn gets the fastest period-by-period motion along its path that the barrels before it, already planned, leave free.
 
-ROS-free. The obstacles and the period-by-period simulation are those of coordination_space (the
-same separation, work-area path, lead-clearance and line-of-sight rules); only the choice of the
-combination differs. The exhaustive search tries every priority per obstacle, 2^k for k obstacles;
-this module:
-1. orders the barrels from the conflict and occlusion structure (a barrel whose start lies in another's
-   way leaves first, one whose target lies in it arrives last; conflict_order) and gives every obstacle
-   of a pair to the earlier barrel;
-2. repairs a combination that deadlocks: the simulation reports where the barrels stood and which
-   could not go on; an unresolved obstacle that a stuck barrel loses is swapped, first one whose
-   winner cannot get out of the way (it has arrived inside it, or is stuck too), and a swapped obstacle
-   is never swapped back (a tabu list; priority swaps as in Bennewitz, Burgard & Thrun 2002);
-3. improves a feasible plan with the time left in its budget: swaps on the obstacles of the barrel that
-   finishes last are kept when the makespan (then the total) drops.
-Each simulation costs about one period step per barrel against its neighbours only (a spatial
-filter in the simulation), so the search grows with the number of interacting pairs, not as 2^k.
+ROS-free. Same constraints as the exhaustive search (coordination_space): the separation (with its
+margin), the lead's clearance, and the line of sight: a moving or turning barrel keeps min_beams
+(+ margin) beams that no nearer barrel blocks, and never hides a moving one. The method is classical
+prioritized planning (Erdmann & Lozano-Perez 1987; Silver 2005), in coordination space:
+1. an order from the conflict and occlusion structure: a barrel whose start lies in another's way
+   (too close to its path, or hiding part of it) goes first; one whose target lies in another's way
+   goes after it (conflict_order, a feedback-arc-set ordering);
+2. barrel k is planned against the known motion of the barrels before it, period by period, and the
+   later ones standing at their starts: a search over (period, progress s) that may wait anywhere it is
+   safe to wait, keeping the farthest states of each period (a beam of `beam_width`); it ends when k has
+   arrived and may stand there until every barrel before it has finished;
+3. repair: when barrel k finds no motion, the barrels that blocked it are recorded, and k moves ahead
+   of the first of them in the order (priority swap), then planning restarts from there.
+Only interacting pairs (coordination_space.interacting_pairs: a k-d tree and a bearing sweep) are ever
+checked, so one barrel costs about periods x beam x candidates x its neighbours.
 """
 from __future__ import annotations
 
@@ -23,41 +23,50 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coordination_space import PlannerConfig, Region, _active_order, _simulate
+from rsb_common import time_law
+
+from .coordination_space import BarrelPlan, PlannerConfig, _grid, interacting_pairs, interval_visible_beams
+
+BEAM_WIDTH = 8            # states kept per period: the farthest along, and the one that has not left
+MOVE_STEPS = 10           # candidate moves per state: the longest allowed, and 9 shorter ones
 
 
 @dataclass
-class SearchResult:
-    plans: dict | None             # id -> BarrelPlan, None when no repair found one
-    prio: list                     # [(Region, winner)] of the plan (or of the last attempt)
-    simulations: int
-    failure: dict                  # the last failed simulation's report (where the barrels stood, who was stuck)
+class Motion:
+    """A planned barrel: its positions at the check instants of every period and whether it moves then."""
+    xy: np.ndarray            # (T, Q, 2)
+    moving: np.ndarray        # (T,) bool
+    segments: list
+    end: int                  # periods until it has arrived
 
 
-def _reach(path, s: float, cfg: PlannerConfig) -> float:
-    """Periods a barrel needs at full speed to reach arc length s of its path (its turn in place first)."""
-    return (1.0 if path.turn != 0.0 else 0.0) + float(path.wheel_at(s)) / cfg.max_advance
+@dataclass
+class OrderResult:
+    plans: dict | None        # id -> BarrelPlan
+    order: list
+    simulations: int          # orders tried
+    failed: int | None        # the barrel that found no motion in the last order tried
+    blockers: set             # who kept it from moving
+    where: float              # its progress when it was stuck (m)
 
 
-def _precedence(regions: list, paths: dict, cfg: PlannerConfig) -> dict:
-    """(a, b) -> votes that a should move before b, from the geometry of each interacting pair: a barrel whose start
-    lies in the other's way (closer to its path than the separation, or hiding part of it from the laser) should
-    leave first; one whose target lies in the other's way should arrive after it has passed."""
-    from .coordination_space import _grid, interval_visible_beams
+def _precedence(pairs: list, paths: dict, cfg: PlannerConfig) -> dict:
+    """(a, b) -> votes that a should move before b: a's start lies in b's way (closer than the separation to b's
+    path, or hiding part of it from the laser), or b's target lies in a's way."""
     apart = cfg.safety_distance + cfg.separation_margin
     wide = cfg.radius + cfg.occlusion_margin
     need = cfg.min_beams + cfg.beam_margin
     way = {i: paths[i].points(_grid(paths[i], 0.1)) for i in paths}
-    votes: dict = {}
 
     def in_way(point, j) -> bool:
         if paths[j].length < 1e-6:
             return False
-        pts = way[j]
+        pts = way[j][np.linalg.norm(way[j] - paths[j].points(0.0), axis=-1) > 1e-9] if len(way[j]) > 1 else way[j]
         return bool((np.linalg.norm(pts - point, axis=-1) < apart).any()
                     or (interval_visible_beams(cfg, pts, [np.asarray(point)], wide) < need).any())
 
-    for a, b in sorted({(r.i, r.j) for r in regions}):
+    votes: dict = {}
+    for a, b in pairs:
         for me, other in ((a, b), (b, a)):
             if in_way(paths[me].points(0.0), other):
                 votes[(me, other)] = votes.get((me, other), 0) + 1
@@ -66,132 +75,228 @@ def _precedence(regions: list, paths: dict, cfg: PlannerConfig) -> dict:
     return votes
 
 
-def conflict_order(ids: list, regions: list, paths: dict, cfg: PlannerConfig) -> list:
-    """A total order of the barrels from the conflict and occlusion structure: the precedence votes' net tournament,
-    ordered by the greedy feedback-arc-set heuristic of Eades, Lin & Smyth (1993), so the fewest votes are broken;
-    ties by the longer path first."""
-    votes = _precedence(regions, paths, cfg)
-    net = {}
-    for (a, b), v in votes.items():
-        w = v - votes.get((b, a), 0)
-        if w > 0:
-            net[(a, b)] = w
-    left = set(ids)
-    head, tail = [], []
+def conflict_order(ids: list, pairs: list, paths: dict, cfg: PlannerConfig) -> list:
+    """A total order from the precedence votes' net tournament by the greedy feedback-arc-set heuristic of Eades,
+    Lin & Smyth (1993), so that the fewest votes are broken; ties: the longer path first."""
+    votes = _precedence(pairs, paths, cfg)
+    net = {(a, b): v - votes.get((b, a), 0) for (a, b), v in votes.items() if v > votes.get((b, a), 0)}
+    left, head, tail = set(ids), [], []
     while left:
         changed = True
         while changed:
             changed = False
             for v in sorted(left):
-                if not any((v, u) in net for u in left):          # a sink: last
+                if not any((v, u) in net for u in left):
                     tail.insert(0, v)
                     left.discard(v)
                     changed = True
-                elif not any((u, v) in net for u in left):        # a source: first
+                elif not any((u, v) in net for u in left):
                     head.append(v)
                     left.discard(v)
                     changed = True
         if left:
-            def delta(v):
-                return (sum(net.get((v, u), 0) for u in left) - sum(net.get((u, v), 0) for u in left),
-                        paths[v].length, -v)
-            v = max(left, key=delta)
+            v = max(left, key=lambda v: (sum(net.get((v, u), 0) for u in left) - sum(net.get((u, v), 0) for u in left),
+                                         paths[v].length, -v))
             head.append(v)
             left.discard(v)
     return head + tail
 
 
-def order_priorities(regions: list, order: list) -> dict:
-    """Region -> winner: the barrel earlier in the order (every obstacle of a pair alike, so no cycle)."""
-    rank = {i: k for k, i in enumerate(order)}
-    return {r: (r.i if rank[r.i] < rank[r.j] else r.j) for r in regions}
+class _Team:
+    """What planning one barrel needs to know of the others: neighbours, starts, planned motions."""
+
+    def __init__(self, paths: dict, cfg: PlannerConfig, pairs: list, static, options: dict | None = None):
+        self.paths, self.cfg, self.static = paths, cfg, static
+        self.options = options or {i: [p] for i, p in paths.items()}
+        self.chosen: dict = {}
+        self.nb = {i: set() for i in paths}
+        for a, b in pairs:
+            self.nb[a].add(b)
+            self.nb[b].add(a)
+        self.start = {i: paths[i].points(0.0) for i in paths}
+        self.planned: dict = {}
+        self.frac = time_law.fraction(cfg.time_law, np.arange(1, cfg.samples + 1) / cfg.samples)
+        self.T = cfg.max_periods
+        self.apart = cfg.safety_distance + cfg.separation_margin
+        self.wide = cfg.radius + cfg.occlusion_margin
+        self.need = cfg.min_beams + cfg.beam_margin
+
+    def at(self, j: int, t: int) -> np.ndarray:
+        """Barrel j's positions (Q, 2) in period t: planned, or standing at its start."""
+        m = self.planned.get(j)
+        if m is None:
+            return np.broadcast_to(self.start[j], (self.cfg.samples, 2))
+        return m.xy[min(t, len(m.xy) - 1)]
+
+    def moving(self, j: int, t: int) -> bool:
+        m = self.planned.get(j)
+        return m is not None and t < len(m.moving) and bool(m.moving[t])
+
+    def check(self, k: int, t: int, xy: np.ndarray, moving: np.ndarray, blame: dict | None = None) -> np.ndarray:
+        """Which of k's candidate motions xy (C, Q, 2) in period t keep every rule against the others."""
+        ok = np.ones(len(xy), bool)
+        nb = sorted(self.nb[k])
+        occ = [self.at(j, t) for j in nb]
+        for j, o in zip(nb, occ, strict=True):
+            bad = (np.linalg.norm(xy - o[None], axis=-1) < self.apart).any(axis=1)
+            if blame is not None and bad.any():
+                blame[j] = blame.get(j, 0) + int(bad.sum())
+            ok &= ~bad
+        if occ and moving.any():
+            seen = interval_visible_beams(self.cfg, xy, occ, self.wide) >= self.need
+            hidden = moving & ~seen.all(axis=1)
+            if blame is not None and hidden.any():
+                for j, o in zip(nb, occ, strict=True):
+                    if (interval_visible_beams(self.cfg, xy[hidden], [o], self.wide) < self.need).any():
+                        blame[j] = blame.get(j, 0) + 1
+            ok &= ~hidden
+        elif moving.any():
+            ok &= ~moving | (interval_visible_beams(self.cfg, xy, []) >= self.need).all(axis=1)
+        for j in nb:                                   # a planned barrel moving now stays visible behind k
+            if not self.moving(j, t):
+                continue
+            rest = [self.at(m, t) for m in self.nb[j] if m != k]
+            hides = ~(interval_visible_beams(self.cfg, self.at(j, t)[None], rest + [xy], self.wide)
+                      >= self.need).all(axis=1)
+            if blame is not None and hides.any():
+                blame[j] = blame.get(j, 0) + int(hides.sum())
+            ok &= ~hides
+        if self.static is not None:
+            ok &= (np.linalg.norm(xy - self.static[0], axis=-1) >= self.static[1]).all(axis=1)
+        return ok
+
+    def horizon(self) -> int:
+        """Periods until every planned barrel has arrived."""
+        return max((m.end for m in self.planned.values()), default=0)
+
+    def plan_one(self, k: int, blame: dict) -> Motion | None:
+        """The earliest arrival of barrel k over its path options (chosen by completion time, not by rule)."""
+        best = None
+        for path in self.options[k]:
+            m = self._plan_path(k, path, blame)
+            if m is not None and (best is None or m.end < best[0].end):
+                best = (m, path)
+        if best is None:
+            return None
+        self.chosen[k] = best[1]
+        return best[0]
+
+    def _plan_path(self, k: int, path, blame: dict) -> Motion | None:
+        """The earliest arrival of barrel k along `path` against the planned ones (a beam search over period and
+        progress)."""
+        cfg = self.cfg
+        turned0 = path.turn == 0.0
+        # a state: (s, turned, parent index, segment)
+        layers = [[(0.0, turned0, -1, None)]]
+        steps = np.linspace(1.0, 0.0, MOVE_STEPS + 1)[:-1]
+        for t in range(self.T):
+            cands = []                                   # (s0, s1, kind, parent)
+            for p, (s, turned, _, _) in enumerate(layers[-1]):
+                cands.append((s, s, "hold", p))
+                if not turned:
+                    cands.append((s, s, "turn", p))
+                elif s < path.length - 1e-9:
+                    e = path.move_end(s, cfg.max_advance)
+                    cands += [(s, s + (e - s) * f, "move", p) for f in steps]
+            s0 = np.array([c[0] for c in cands])
+            s1 = np.array([c[1] for c in cands])
+            xy = path.points(s0[:, None] + (s1 - s0)[:, None] * self.frac[None])     # (C, Q, 2)
+            moving = np.array([c[2] != "hold" for c in cands])
+            ok = self.check(k, t, xy, moving, blame)
+            nxt = {}
+            for c, good in zip(cands, ok, strict=True):
+                if not good:
+                    continue
+                s_prev, turned_prev = layers[-1][c[3]][:2]
+                turned = turned_prev or c[2] == "turn"
+                key = (round(c[1], 4), turned)
+                if key not in nxt:
+                    nxt[key] = (c[1], turned, c[3], (c[2], c[0], c[1]))
+            if not nxt:
+                return None
+            states = sorted(nxt.values(), key=lambda st: (-st[1], -st[0]))
+            keep = states[:BEAM_WIDTH]
+            least = min(states, key=lambda st: st[0])
+            if least not in keep:
+                keep.append(least)                       # the one that waited longest: a safe place to wait
+            layers.append(keep)
+            for idx, st in enumerate(keep):
+                if st[1] and st[0] >= path.length - 1e-9 and self._may_stay(k, t + 1, path.points(path.length)):
+                    return self._motion(path, layers, len(layers) - 1, idx)
+        return None
+
+    def _may_stay(self, k: int, t0: int, xy_end) -> bool:
+        """Standing at its target from period t0 on does not stop any planned barrel."""
+        hold = np.broadcast_to(xy_end, (1, self.cfg.samples, 2))
+        return all(self.check(k, t, hold, np.zeros(1, bool))[0] for t in range(t0, max(t0, self.horizon())))
+
+    def _motion(self, path, layers, t_end: int, idx: int) -> Motion:
+        segs = []
+        while t_end > 0:
+            st = layers[t_end][idx]
+            segs.append(st[3])
+            idx = st[2]
+            t_end -= 1
+        segs.reverse()
+        last = max((n for n, seg in enumerate(segs) if seg[0] != "hold"), default=-1)
+        segs = segs[: last + 1]
+        xy = np.array([path.points(s0 + (s1 - s0) * self.frac) for _, s0, s1 in segs]).reshape(-1, self.cfg.samples, 2)
+        xy = np.concatenate([xy, np.broadcast_to(path.points(path.length), (1, self.cfg.samples, 2))])
+        moving = np.array([seg[0] != "hold" for seg in segs] + [False])
+        return Motion(xy, moving, segs, len(segs))
 
 
-def arrival_priorities(regions: list, paths: dict, cfg: PlannerConfig) -> dict:
-    """Region -> winner: first come, first served at full speed; a tie goes to the barrel with more path left."""
-    prio = {}
-    for r in regions:
-        key_i = (_reach(paths[r.i], r.i_span[0], cfg), -(paths[r.i].length - r.i_span[1]), r.i)
-        key_j = (_reach(paths[r.j], r.j_span[0], cfg), -(paths[r.j].length - r.j_span[1]), r.j)
-        prio[r] = r.i if key_i <= key_j else r.j
-    return prio
-
-
-def _progress(report: dict, paths: dict) -> tuple:
-    """How far a failed simulation got: (barrels arrived, -path left in total); larger is better."""
-    s = report.get("s", {})
-    left = [paths[i].length - s.get(i, 0.0) for i in paths]
-    return (sum(1 for x in left if x < 1e-9), -sum(left))
-
-
-def _makespan_key(plans: dict) -> tuple:
-    periods = [b.completion_periods for b in plans.values()]
-    return (max(periods, default=0), sum(periods))
-
-
-def _swap(r: Region, winner: int) -> int:
-    return r.j if winner == r.i else r.i
-
-
-def search(ids: list, paths: dict, cfg: PlannerConfig, regions: list, static, budget_s: float,
-           max_simulations: int, bound_periods: int | None = None) -> SearchResult:
-    """Find a feasible combination (repair) and improve it within budget_s and max_simulations."""
+def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: float,
+                  max_orders: int, options: dict | None = None) -> OrderResult:
+    """Plan the barrels one after another in the conflict order; on a failure move the failed barrel ahead of the
+    first barrel that blocked it and plan again from there. options: id -> the paths the barrel may take (its
+    default path first); the plan takes the one that arrives first."""
     t0 = time.perf_counter()
-    prio = order_priorities(regions, conflict_order(ids, regions, paths, cfg))
-    sims = 0
-
-    def run(p):
-        nonlocal sims
-        sims += 1
-        report = {}
-        return _simulate(ids, paths, cfg, list(p.items()), static, report), report
-
-    plans, report = run(prio)
-    tabu: set = set()
-    while plans is None and sims < max_simulations and time.perf_counter() - t0 < budget_s:
-        s, stuck = report["s"], set(report["stuck"])
-        arrived = {i for i in ids if paths[i].length - s[i] < 1e-9}
-        # obstacles a stuck barrel loses, first those whose winner cannot get out of the way (it has arrived and
-        # stands in it, or is stuck too), then the nearest to where the two stand
-        blockers = report.get("blockers", {})
-        blocking = {(min(a, b), max(a, b)) for a, bs in blockers.items() for b in bs}
-        cands = [r for r in regions if r not in tabu and not r.passed(s[r.i], s[r.j])
-                 and ((r.i, r.j) in blocking or _swap(r, prio[r]) in stuck)]
-        # the obstacles between a stuck barrel and the one that keeps it from moving first, then those a stuck
-        # barrel loses to one that cannot get out of the way, the nearest to where they stand first
-        cands.sort(key=lambda r: ((r.i, r.j) not in blocking, prio[r] not in arrived | stuck,
-                                  max(r.i_span[0] - s[r.i], 0.0) + max(r.j_span[0] - s[r.j], 0.0)))
-        trial = None
-        for r in cands:
-            tabu.add(r)
-            flipped = dict(prio)
-            flipped[r] = _swap(r, prio[r])
-            if _active_order(ids, list(flipped.items()), {i: 0.0 for i in ids}) is not None:   # no cycle at start
-                trial = flipped
+    options = options or {i: [paths[i]] for i in ids}
+    pts = {i: np.vstack([p.points(_grid(p, 0.1)) for p in options[i]]) for i in ids}
+    pairs = interacting_pairs(paths, cfg, pts, cfg.safety_distance + cfg.separation_margin + 0.2)
+    order = conflict_order(ids, pairs, paths, cfg)
+    team = _Team(paths, cfg, pairs, static, options)
+    tried, seen = 0, set()
+    failed, blockers, where = None, set(), 0.0
+    keep_prefix = 0
+    while tried < max_orders and time.perf_counter() - t0 < budget_s:
+        tried += 1
+        seen.add(tuple(order))
+        for j in list(team.planned):
+            if j not in order[:keep_prefix]:
+                del team.planned[j]
+        failed = None
+        for pos in range(keep_prefix, len(order)):
+            k = order[pos]
+            blame: dict = {}
+            m = team.plan_one(k, blame)
+            if m is None:
+                failed, blockers = k, {j for j in blame if j in team.planned or j in team.nb[k]}
+                where = 0.0
                 break
-        if trial is None:
+            team.planned[k] = m
+        if failed is None:
+            plans = {i: BarrelPlan(team.chosen[i], team.planned[i].segments, cfg.period, cfg.time_law) for i in ids}
+            return OrderResult(plans, order, tried, None, set(), 0.0)
+        # priority swap: the failed barrel goes just before the first barrel (earlier in the order) that blocked it
+        pos = order.index(failed)
+        earlier = [order.index(j) for j in blockers if order.index(j) < pos]
+        later = [order.index(j) for j in blockers if order.index(j) > pos]
+        new = None
+        for target in sorted(earlier):
+            cand = order[:target] + [failed] + [x for x in order[target:] if x != failed]
+            if tuple(cand) not in seen:
+                new, keep_prefix = cand, target
+                break
+        if new is None:
+            for target in sorted(later):                # a later barrel standing in its way: let that one go first
+                blocker = order[target]
+                cand = order[:pos] + [blocker] + [x for x in order[pos:] if x != blocker]
+                if tuple(cand) not in seen:
+                    new, keep_prefix = cand, pos
+                    break
+        if new is None:
             break
-        prio = trial                                           # a swap is kept (tabu: never undone)
-        plans, report = run(prio)
-    if plans is None:
-        return SearchResult(None, list(prio.items()), sims, report)
-    # improve: swaps on the obstacles of the barrels that finish last
-    best = _makespan_key(plans)
-    tried: set = set()
-    while sims < max_simulations and time.perf_counter() - t0 < budget_s:
-        if bound_periods is not None and best[0] <= bound_periods:
-            break                                             # cannot do better
-        last = max(b.completion_periods for b in plans.values())
-        critical = {i for i, b in plans.items() if b.completion_periods == last}
-        cands = [r for r in regions if _swap(r, prio[r]) in critical and r not in tried]
-        if not cands:
-            break
-        r = cands[0]
-        tried.add(r)
-        trial = dict(prio)
-        trial[r] = _swap(r, prio[r])
-        new_plans, _ = run(trial)
-        if new_plans is not None and _makespan_key(new_plans) < best:
-            prio, plans, best = trial, new_plans, _makespan_key(new_plans)
-            tried = set()
-    return SearchResult(plans, list(prio.items()), sims, {})
+        order = new
+    return OrderResult(None, order, tried, failed, blockers, where)
