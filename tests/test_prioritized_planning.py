@@ -14,7 +14,7 @@ from rsb_lead import coordination_space as cs
 from rsb_lead.coordination_space import Infeasible, PlannerConfig, obstacle_regions, plan_velocities
 from rsb_lead.global_paths import plan_global_path
 from rsb_lead.planner import config_for, plan_scenario
-from rsb_lead.prioritized_planning import arrival_priorities
+from rsb_lead.prioritized_planning import conflict_order
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 FIELD = SCENARIOS / "lane_closure_field_test.yaml"
@@ -72,23 +72,21 @@ def test_prioritized_matches_the_exhaustive_search_on_the_field_test():
     assert prioritized.plan.combinations_tried <= 5        # simulations, not 2^k combinations
 
 
-def test_first_come_first_served_priorities():
-    """The obstacle holding the crossing goes to the barrel that reaches it first (1 is 2 m from the crossing, 2 is
-    6 m from it; the laser's view from behind merges the crossing with 2's occlusion of 1)."""
+def test_conflict_order_lets_the_barrel_in_the_way_go_first():
+    """1's way passes 2's start: 2 leaves first; 1's target is on 3's way: 3 passes before 1 arrives."""
     cfg = PlannerConfig(laser_pose=(0.0, -10.0, math.pi / 2), lead_clearance=0.0)
     area = [(-20.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-20.0, 20.0)]
-    paths = {1: plan_global_path(1, (0.0, 0.0, 0.0), (4.0, 0.0), area),
-             2: plan_global_path(2, (2.0, -6.0, math.pi / 2), (2.0, 6.0), area)}
-    prio = arrival_priorities(obstacle_regions(paths, cfg), paths, cfg)
-    crossing = [r for r, _ in prio.items() if r.i_span[0] <= 2.0 <= r.i_span[1] and r.j_span[0] <= 6.0 <= r.j_span[1]]
-    assert len(crossing) == 1 and prio[crossing[0]] == 1
-    assert crossing[0].i_span[0] < crossing[0].j_span[0]
+    paths = {1: plan_global_path(1, (0.0, 0.0, 0.0), (6.0, 0.0), area),
+             2: plan_global_path(2, (3.0, 0.3, math.pi / 2), (3.0, 4.0), area),
+             3: plan_global_path(3, (6.0, -3.0, math.pi / 2), (6.0, 3.0), area)}
+    order = conflict_order(sorted(paths), [(1, 2), (1, 3), (2, 3)], paths, cfg)
+    assert order.index(2) < order.index(1) and order.index(3) < order.index(1)
 
 
-@pytest.mark.parametrize("n", [5, 7, 10])
+@pytest.mark.parametrize("n", [5, 7, 10, 20])
 def test_generated_closures_are_planned_and_validated(n):
-    """Generated closures of 5, 7 and 10 barrels staged in a row on the shoulder plan in the prioritized mode and
-    pass the independent validator (20 are refused today: see docs/planner.md)."""
+    """Generated closures of 5 to 20 barrels staged in a row on the shoulder (the exhaustive search refuses 10 and
+    20) plan in the prioritized mode and pass the independent validator."""
     from rsb_experiments.scenes import closure_scene, scenario_of
     sc = scenario_of(closure_scene(n))
     res = plan_scenario(sc)
@@ -102,7 +100,8 @@ def test_refusal_names_the_constraint_and_the_barrels():
     cfg = PlannerConfig(laser_pose=(3.5, -6.0, math.pi / 2), lead_clearance=0.0, max_periods=12)
     paths = {1: plan_global_path(1, (0.0, 0.0, 0.0), (6.0, 0.0), strip),
              2: plan_global_path(2, (6.0, 0.0, math.pi), (0.0, 0.0), strip)}
-    with pytest.raises(Infeasible, match=r"barrels 1, 2 .*0.8 m apart.*beams on every moving barrel"):
+    with pytest.raises(Infeasible, match=r"no motion for barrel [12] .*blocked by barrels [12]; constraints: 0.8 m "
+                                         r"apart, 3 beams on every moving barrel"):
         plan_velocities(paths, cfg)
     with pytest.raises(Infeasible, match="1-2"):
         plan_velocities(paths, replace(cfg, mode="exhaustive"))

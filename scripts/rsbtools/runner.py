@@ -42,6 +42,7 @@ class RunConfig:
     scenario_name: str = ""
     idle: bool = False           # the lead does not deploy (plumbing runs); else the run ends when it is done
     stay: bool = False           # run to the duration even after the deployment ended (operator commands follow)
+    planner: str = "prioritized"  # the lead's planner_mode
 
     @property
     def log_dir(self) -> Path:
@@ -125,7 +126,8 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
                                "--params-file", paths.SRC / "rsb_lead" / "config" / "lead.yaml",
                                "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "use_sim_time:=true",
                                "-p", f"command_topic_prefix:={topics.RADIO_PREFIX}",
-                               "-p", f"autostart:={'false' if cfg.idle else 'true'}"]))
+                               "-p", f"autostart:={'false' if cfg.idle else 'true'}",
+                               "-p", f"planner_mode:={cfg.planner}"]))
     cmds.append(("sim_node", [bin_ / "sim_node", "--ros-args",
                               "--params-file", paths.SRC / "rsb_sim" / "config" / "sim.yaml",
                               "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "autostart:=false",
@@ -367,6 +369,7 @@ def main_run(args) -> int:
                         args.domain_id, echo=not args.quiet)
         cfg.idle = bool(getattr(args, "idle", False))
         cfg.stay = bool(getattr(args, "stay", False))
+        cfg.planner = getattr(args, "planner", None) or "prioritized"
     except (RunError, rosenv.EnvError) as exc:
         print(f"rsb run: error: {exc}", file=sys.stderr)
         return 1

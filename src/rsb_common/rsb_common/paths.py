@@ -131,6 +131,22 @@ class Parabola(_FunctionOfRx):
         x = self.x_at(s)
         return x, self.c * x * x, math.atan(2.0 * self.c * x)
 
+    def poses(self, s) -> np.ndarray:
+        """pose_at for an array of arc lengths, (n, 3): the same Newton inversion of eq. 4-9, vectorized."""
+        target = self.direction * np.asarray(s, dtype=float)
+        x, c = target.copy(), self.c
+        for _ in range(30):
+            if abs(c) < 1e-12:
+                f = x - target
+            else:
+                u = 2.0 * c * x
+                f = (u * np.sqrt(1.0 + u * u) + np.arcsinh(u)) / (4.0 * c) - target
+            step = f / np.sqrt(1.0 + (2.0 * c * x) ** 2)
+            x = x - step
+            if not len(x) or np.max(np.abs(step)) < 1e-13:
+                break
+        return np.column_stack([x, c * x * x, np.arctan(2.0 * c * x)])
+
 
 @dataclass(frozen=True)
 class Cubic(_FunctionOfRx):

@@ -15,5 +15,6 @@ lead_node:
     final_tolerance: 0.05         # m, a barrel is placed when its fix is this close to its target
     max_corrections: 3            # correction rounds after the plan before the deployment fails
     association_gate: 0.5         # m, a detection is a barrel's fix within this distance of its prediction
+    planner_mode: prioritized     # prioritized (one order of the barrels, repaired) | exhaustive (thesis 3.4.5, N <= 6)
     time_law: trapezoid           # cubic (thesis eq. 4-8) | trapezoid: how every segment is spread over its
                                   # duration, in the plan and in each BarrelCommand (rsb_common/time_law.py)

@@ -557,6 +557,8 @@ def _plan_prioritized(ids, paths, cfg, static, options) -> Plan:
 
     if options is not None:
         options = {i: [paths[i]] + [p for p in options.get(i, []) if p is not paths[i]] for i in ids}
+    else:
+        options = {i: [paths[i]] for i in ids}
     res = plan_in_order(ids, paths, cfg, static, cfg.search_budget, cfg.max_simulations, options)
     if res.plans is None:
         by = ", ".join(map(str, sorted(res.blockers))) or "none of the others (the laser's own view or the lead)"
@@ -564,4 +566,8 @@ def _plan_prioritized(ids, paths, cfg, static, options) -> Plan:
                          f"of the {len(ids)} barrels: blocked by barrels {by}; constraints: "
                          f"{cfg.safety_distance} m apart, {cfg.min_beams} beams on every moving barrel, "
                          f"{cfg.lead_clearance} m from the lead, within {cfg.max_periods} periods of {cfg.period} s")
-    return Plan(cfg, {i: res.plans[i] for i in ids}, [], res.simulations)
+    # one priority per interacting pair, over its whole coordination space: the earlier barrel in the order
+    rank = {i: n for n, i in enumerate(res.order)}
+    prio = [(a, b, a if rank[a] < rank[b] else b, 0.0, res.plans[a].path.length, 0.0, res.plans[b].path.length)
+            for a, b in res.pairs]
+    return Plan(cfg, {i: res.plans[i] for i in ids}, prio, res.simulations)

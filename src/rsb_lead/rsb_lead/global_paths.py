@@ -96,7 +96,7 @@ def _build(barrel_id, start, target, heading, turn, table_step, track_width):
     par = Parabola.to(rx, ry)                                   # raises SingularPath
     n = max(2, int(math.ceil(par.length / table_step)) + 1)
     s = np.linspace(0.0, par.length, n)
-    local = np.array([par.pose_at(float(v)) for v in s])
+    local = par.poses(s)
     xy = to_map_frame((start[0], start[1], heading), local[:, :2])
     yaw = heading + local[:, 2]
     return GlobalPath(barrel_id, tuple(start), tuple(target), heading, turn, par, s, xy, yaw,
@@ -188,8 +188,13 @@ def fastest_path(barrel_id: int, start, target, work_area, max_advance: float, m
         raise NoPath(f"barrel {barrel_id}: no path from ({start[0]:.2f}, {start[1]:.2f}) to "
                      f"({target[0]:.2f}, {target[1]:.2f}) stays inside the work area (parabola after any turn in "
                      f"place, or turn and straight line)")
-    return min(opts, key=lambda p: (path_periods(p, max_advance),
-                                    float(p.table_wheel[-1]) + abs(p.turn) * track_width / 2.0))
+    return by_completion(opts, max_advance, track_width)[0]
+
+
+def by_completion(opts: list, max_advance: float, track_width: float = RobotParams.track_width) -> list:
+    """Path options sorted by the periods they take alone, then by their wheel travel."""
+    return sorted(opts, key=lambda p: (path_periods(p, max_advance),
+                                       float(p.table_wheel[-1]) + abs(p.turn) * track_width / 2.0))
 
 
 def _still(barrel_id: int, start) -> GlobalPath:

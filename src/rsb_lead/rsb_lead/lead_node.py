@@ -44,6 +44,7 @@ from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, LeadState
 from rsb_msgs.msg import Plan as PlanMsg
 
 from .command_link import Link
+from .coordination_space import MODES
 from .deployment import DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
 from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_bytes, state_message
 from .localization import DetectorParams, Localizer
@@ -70,7 +71,7 @@ class LeadNode(Node):
         self.scans = 0
         self.localizer = Localizer(self.scenario.laser.pose, DetectorParams(radius=self.scenario.robot.radius))
         law = p["time_law_code"]                        # one law for the plan and every command
-        self.planner_cfg = config_for(self.scenario, period=p["command_period"], time_law=law)
+        self.planner_cfg = config_for(self.scenario, period=p["command_period"], time_law=law, mode=p["planner_mode"])
         self.deploy_cfg = DeployConfig(period=p["command_period"], time_law=law, deviation_limit=p["deviation_limit"],
                                        final_tolerance=p["final_tolerance"], max_corrections=p["max_corrections"],
                                        gate=p["association_gate"])
@@ -116,8 +117,10 @@ class LeadNode(Node):
                     "ack_timeout": 1.0, "max_retransmissions": 3, "diagnostics_rate": 1.0,
                     "reenable_pulse": 0.5, "command_topic_prefix": "", "autostart": True,
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
-                    "time_law": "trapezoid"}
+                    "time_law": "trapezoid", "planner_mode": "prioritized"}
         p = declare_params(self, defaults)
+        if p["planner_mode"] not in MODES:
+            raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
         require_positive(p, ("command_period", "heartbeat_rate", "ack_timeout", "diagnostics_rate", "reenable_pulse",
                              "deviation_limit", "final_tolerance", "association_gate"))
         if p["max_retransmissions"] < 0:

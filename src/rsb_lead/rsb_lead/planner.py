@@ -15,7 +15,7 @@ from rsb_common.scenario import Scenario
 
 from . import formation
 from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
-from .global_paths import NoPath, fastest_path, path_options, path_periods
+from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods
 from .plan_validation import validate
 
 
@@ -102,9 +102,12 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
         paths, options = {}, {}
         for i in sorted(starts):
             target = targets.get(i, starts[i][:2])             # a barrel without a target stays
-            paths[i] = fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
-                                    track_width=cfg.track_width)
-            options[i] = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+            opts = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+            if not opts:                                       # the refusal names the barrel and the target
+                fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
+                             track_width=cfg.track_width)
+            options[i] = by_completion(opts, cfg.max_advance, cfg.track_width)
+            paths[i] = options[i][0]
         try:
             plan = plan_velocities(paths, cfg, options)
             break

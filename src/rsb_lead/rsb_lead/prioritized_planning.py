@@ -26,9 +26,11 @@ import numpy as np
 from rsb_common import time_law
 
 from .coordination_space import BarrelPlan, PlannerConfig, _grid, interacting_pairs, interval_visible_beams
+from .global_paths import by_completion, path_periods
 
 BEAM_WIDTH = 8            # states kept per period: the farthest along, and the one that has not left
 MOVE_STEPS = 10           # candidate moves per state: the longest allowed, and 9 shorter ones
+MAX_DELAYS = 6            # repair: a blocker's arrival is put off at most this many periods
 
 
 @dataclass
@@ -44,6 +46,7 @@ class Motion:
 class OrderResult:
     plans: dict | None        # id -> BarrelPlan
     order: list
+    pairs: list               # the interacting pairs (i < j)
     simulations: int          # orders tried
     failed: int | None        # the barrel that found no motion in the last order tried
     blockers: set             # who kept it from moving
@@ -107,7 +110,8 @@ class _Team:
 
     def __init__(self, paths: dict, cfg: PlannerConfig, pairs: list, static, options: dict | None = None):
         self.paths, self.cfg, self.static = paths, cfg, static
-        self.options = options or {i: [p] for i, p in paths.items()}
+        self.options = {i: by_completion(o, cfg.max_advance, cfg.track_width)
+                        for i, o in (options or {i: [p] for i, p in paths.items()}).items()}
         self.chosen: dict = {}
         self.nb = {i: set() for i in paths}
         for a, b in pairs:
@@ -169,11 +173,13 @@ class _Team:
         """Periods until every planned barrel has arrived."""
         return max((m.end for m in self.planned.values()), default=0)
 
-    def plan_one(self, k: int, blame: dict) -> Motion | None:
+    def plan_one(self, k: int, blame: dict, not_before: int = 0) -> Motion | None:
         """The earliest arrival of barrel k over its path options (chosen by completion time, not by rule)."""
         best = None
-        for path in self.options[k]:
-            m = self._plan_path(k, path, blame)
+        for path in self.options[k]:                    # sorted by the periods each takes alone: a lower bound
+            if best is not None and path_periods(path, self.cfg.max_advance) >= best[0].end:
+                break
+            m = self._plan_path(k, path, blame, not_before)
             if m is not None and (best is None or m.end < best[0].end):
                 best = (m, path)
         if best is None:
@@ -181,9 +187,10 @@ class _Team:
         self.chosen[k] = best[1]
         return best[0]
 
-    def _plan_path(self, k: int, path, blame: dict) -> Motion | None:
-        """The earliest arrival of barrel k along `path` against the planned ones (a beam search over period and
-        progress)."""
+    def _plan_path(self, k: int, path, blame: dict, not_before: int = 0) -> Motion | None:
+        """The earliest arrival of barrel k along `path`, at the end of period not_before - 1 or later, against the
+        planned ones: a beam search over period and progress that keeps the farthest state in each of BEAM_WIDTH
+        stretches of the path (places to wait all along it), and the one that has not left."""
         cfg = self.cfg
         turned0 = path.turn == 0.0
         # a state: (s, turned, parent index, segment)
@@ -197,7 +204,9 @@ class _Team:
                     cands.append((s, s, "turn", p))
                 elif s < path.length - 1e-9:
                     e = path.move_end(s, cfg.max_advance)
-                    cands += [(s, s + (e - s) * f, "move", p) for f in steps]
+                    if t + 1 < not_before:                   # not there yet: stop short of the target
+                        e = min(e, path.length - 0.05)
+                    cands += [(s, s + (e - s) * f, "move", p) for f in steps if s + (e - s) * f > s + 1e-9]
             s0 = np.array([c[0] for c in cands])
             s1 = np.array([c[1] for c in cands])
             xy = path.points(s0[:, None] + (s1 - s0)[:, None] * self.frac[None])     # (C, Q, 2)
@@ -215,7 +224,10 @@ class _Team:
             if not nxt:
                 return None
             states = sorted(nxt.values(), key=lambda st: (-st[1], -st[0]))
-            keep = states[:BEAM_WIDTH]
+            bins: dict = {}
+            for st in states:                            # farthest first: the first in each stretch is its farthest
+                bins.setdefault((st[1], min(int(st[0] / max(path.length, 1e-9) * BEAM_WIDTH), BEAM_WIDTH)), st)
+            keep = list(bins.values())
             least = min(states, key=lambda st: st[0])
             if least not in keep:
                 keep.append(least)                       # the one that waited longest: a safe place to wait
@@ -260,9 +272,11 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
     tried, seen = 0, set()
     failed, blockers, where = None, set(), 0.0
     keep_prefix = 0
+    delays: dict = {}                  # id -> times its arrival was put off
+    not_before: dict = {}              # id -> earliest period end it may arrive at
     while tried < max_orders and time.perf_counter() - t0 < budget_s:
         tried += 1
-        seen.add(tuple(order))
+        seen.add((tuple(order), tuple(sorted(not_before.items()))))
         for j in list(team.planned):
             if j not in order[:keep_prefix]:
                 del team.planned[j]
@@ -270,7 +284,7 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         for pos in range(keep_prefix, len(order)):
             k = order[pos]
             blame: dict = {}
-            m = team.plan_one(k, blame)
+            m = team.plan_one(k, blame, not_before.get(k, 0))
             if m is None:
                 failed, blockers = k, {j for j in blame if j in team.planned or j in team.nb[k]}
                 where = 0.0
@@ -278,25 +292,33 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
             team.planned[k] = m
         if failed is None:
             plans = {i: BarrelPlan(team.chosen[i], team.planned[i].segments, cfg.period, cfg.time_law) for i in ids}
-            return OrderResult(plans, order, tried, None, set(), 0.0)
-        # priority swap: the failed barrel goes just before the first barrel (earlier in the order) that blocked it
+            return OrderResult(plans, order, pairs, tried, None, set(), 0.0)
         pos = order.index(failed)
         earlier = [order.index(j) for j in blockers if order.index(j) < pos]
         later = [order.index(j) for j in blockers if order.index(j) > pos]
+        # first, the earliest blocker arrives a period later (it leaves its start for the failed barrel, and waits
+        # on its way until that one has passed): the thesis's per-obstacle priorities, in time
+        if earlier and delays.get(order[min(earlier)], 0) < MAX_DELAYS:
+            j = order[min(earlier)]
+            delays[j] = delays.get(j, 0) + 1
+            not_before[j] = team.planned[j].end + 1
+            keep_prefix = min(earlier)
+            continue
+        # then a priority swap: the failed barrel goes just before the first barrel that blocked it
         new = None
         for target in sorted(earlier):
             cand = order[:target] + [failed] + [x for x in order[target:] if x != failed]
-            if tuple(cand) not in seen:
+            if (tuple(cand), tuple(sorted(not_before.items()))) not in seen:
                 new, keep_prefix = cand, target
                 break
         if new is None:
             for target in sorted(later):                # a later barrel standing in its way: let that one go first
                 blocker = order[target]
                 cand = order[:pos] + [blocker] + [x for x in order[pos:] if x != blocker]
-                if tuple(cand) not in seen:
+                if (tuple(cand), tuple(sorted(not_before.items()))) not in seen:
                     new, keep_prefix = cand, pos
                     break
         if new is None:
             break
         order = new
-    return OrderResult(None, order, tried, failed, blockers, where)
+    return OrderResult(None, order, pairs, tried, failed, blockers, where)

@@ -81,7 +81,7 @@ def test_barrel_passing_behind_another_waits_to_stay_visible():
     paths = {1: plan_global_path(1, (-4.0, 2.0, 0.0), (4.0, 2.0), WIDE), 2: plan_global_path(2, (0.0, -2.0, 0.0), (0.0, -2.0), WIDE)}
     hidden = interval_visible_beams(cfg, np.array([0.0, 2.0]), [np.array([0.0, -2.0])])
     assert hidden < cfg.min_beams                                 # the middle of 1's path is behind 2
-    with pytest.raises(ValueError, match="no priority combination|no feasible priorities"):
+    with pytest.raises(ValueError, match="no priority combination|no motion for barrel"):
         plan_velocities(paths, cfg)                              # 2 never moves: 1 can never pass
     paths[2] = plan_global_path(2, (0.0, -2.0, -0.9), (2.5, -5.0), WIDE)  # 2 moves out of the line of sight
     plan = plan_velocities(paths, cfg)
@@ -144,6 +144,6 @@ def test_one_priority_per_separated_obstacle():
     assert _active(prio, {1: 4.5, 2: 0.2}) == []              # both passed: no constraint left
     sc = load_scenario(SCENARIOS / "default.yaml")
     from rsb_lead.planner import config_for, plan_scenario
-    res = plan_scenario(sc)
+    res = plan_scenario(sc, config_for(sc, mode="exhaustive"))
     regions = obstacle_regions({i: b.path for i, b in res.plan.barrels.items()}, config_for(sc))
     assert len(res.plan.priorities) == len(regions) >= len({(r.i, r.j) for r in regions})   # one per obstacle
