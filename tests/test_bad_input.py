@@ -107,6 +107,10 @@ def _node(tmp_path, ros_domain, exe, *params):
     ("sim_node", [f"scenario:={GOOD}", "real_time_factor:=-1.0"], "real_time_factor must be >= 0"),
     ("lead_node", ["scenario:=/nonexistent.yaml"], "file not found"),
     ("lead_node", [f"scenario:={GOOD}", "time_law:=quintic"], "time law must be one of cubic, trapezoid, got 'quintic'"),
+    ("lead_node", [f"scenario:={GOOD}", "planner_mode:=fast"],
+     "planner_mode must be one of prioritized, exhaustive, got 'fast'"),
+    ("barrel_fleet", ["barrel_ids:=[1,2,1]"], "barrel_ids has duplicates: [1, 2, 1]"),
+    ("barrel_fleet", ["barrel_ids:=[3,0]"], "barrel_id must be in 1..65535, got 0"),
 ])
 def test_node_refuses_invalid_parameter(tmp_path, ros_domain, exe, params, text):
     proc = _node(tmp_path, ros_domain, exe, *params)

@@ -42,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
                         "the deployment does, within a cap from the plan's makespan: see rsbtools/runend.py)")
     r.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     r.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the simulation (default 1)")
+    r.add_argument("--fleet", action="store_true",
+                   help="run every barrel controller in one barrel_fleet process (for many barrels on few cores)")
     r.add_argument("--planner", choices=("prioritized", "exhaustive"), default="prioritized",
                    help="the lead's velocity planner (default prioritized; exhaustive: the thesis's search)")
     r.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")

@@ -43,6 +43,7 @@ class RunConfig:
     idle: bool = False           # the lead does not deploy (plumbing runs); else the run ends when it is done
     stay: bool = False           # run to the duration even after the deployment ended (operator commands follow)
     planner: str = "prioritized"  # the lead's planner_mode
+    fleet: bool = False          # every barrel controller in one barrel_fleet process (simulation of many)
 
     @property
     def log_dir(self) -> Path:
@@ -118,10 +119,15 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
     scen = str(cfg.scenario_path)
     cmds = [("rsb_recorder", [paths.VENV_PYTHON, "-m", "rsbtools.recorder", "--bag", cfg.bag,
                               "--scenario", scen, "--barrels", n, "--storage", cfg.storage])]
-    for i in cfg.barrel_ids:
-        cmds.append((f"barrel_{i}", [bin_ / "barrel_node", "--ros-args",
-                                     "--params-file", paths.SRC / "rsb_barrel" / "config" / "barrel.yaml",
-                                     "-p", f"barrel_id:={i}", "-p", "use_sim_time:=true"]))
+    barrel_yaml = paths.SRC / "rsb_barrel" / "config" / "barrel.yaml"
+    if cfg.fleet:
+        ids = ",".join(str(i) for i in cfg.barrel_ids)
+        cmds.append(("barrel_fleet", [bin_ / "barrel_fleet", "--ros-args", "--params-file", barrel_yaml,
+                                      "-p", f"barrel_ids:=[{ids}]", "-p", "use_sim_time:=true"]))
+    else:
+        for i in cfg.barrel_ids:
+            cmds.append((f"barrel_{i}", [bin_ / "barrel_node", "--ros-args", "--params-file", barrel_yaml,
+                                         "-p", f"barrel_id:={i}", "-p", "use_sim_time:=true"]))
     cmds.append(("lead_node", [bin_ / "lead_node", "--ros-args",
                                "--params-file", paths.SRC / "rsb_lead" / "config" / "lead.yaml",
                                "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "use_sim_time:=true",
@@ -295,7 +301,8 @@ class Supervisor:
         """Stop the sim, then lead and barrels, then the recorder (which closes the bag); free the domain."""
         import rclpy
         by_name = {c.name: c for c in self.children}
-        groups = [["sim_node"], ["lead_node"] + [f"barrel_{i}" for i in self.cfg.barrel_ids], ["rsb_recorder"]]
+        groups = [["sim_node"], ["lead_node", "barrel_fleet"] + [f"barrel_{i}" for i in self.cfg.barrel_ids],
+                  ["rsb_recorder"]]
         for g in groups:
             self.result.endings.update(stop_all([by_name[n] for n in g if n in by_name],
                                                 sigint_wait=10.0 if g == ["rsb_recorder"] else 5.0))
@@ -370,6 +377,7 @@ def main_run(args) -> int:
         cfg.idle = bool(getattr(args, "idle", False))
         cfg.stay = bool(getattr(args, "stay", False))
         cfg.planner = getattr(args, "planner", None) or "prioritized"
+        cfg.fleet = bool(getattr(args, "fleet", False))
     except (RunError, rosenv.EnvError) as exc:
         print(f"rsb run: error: {exc}", file=sys.stderr)
         return 1

@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'barrel_node = rsb_barrel.barrel_node:main',
+            'barrel_fleet = rsb_barrel.barrel_fleet:main',
         ],
     },
 )

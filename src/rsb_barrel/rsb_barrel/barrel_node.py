@@ -32,11 +32,37 @@ from .schemes import TrackingGains
 MAX_BARREL_ID = 65535
 
 
-class BarrelNode(Node):
-    def __init__(self, name: str = "barrel_node"):
-        super().__init__(name)
-        p = self._params()
-        self.barrel_id = i = p["barrel_id"]
+DEFAULTS = {
+    "control_period": 0.05, "kp": 20.0, "ki": 0.8, "kd": 5.0, "pid_form": "per_cycle",
+    "scheme": "revised", "hold_deadband": 0.05, "tracking.k_x": 2.0, "tracking.k_y": 40.0, "tracking.k_psi": 6.0,
+    "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 2.0, "odom_rate": 10.0,
+    "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
+    "max_segment_distance": 3.0, "discrepancy_threshold": 0.5,
+}
+
+
+def barrel_params(node: Node, extra: dict) -> dict:
+    """Declare and check the barrel parameters (DEFAULTS, and the node's own `extra`)."""
+    p = declare_params(node, {**extra, **DEFAULTS})
+    require_positive(p, ("control_period", "heartbeat_timeout", "wheel_state_timeout", "status_rate", "odom_rate",
+                         "wheel_radius", "track_width", "max_segment_duration", "max_segment_distance",
+                         "discrepancy_threshold"))
+    if min(p["hold_deadband"], p["tracking.k_x"], p["tracking.k_y"], p["tracking.k_psi"]) < 0:
+        raise ParameterInvalid("hold_deadband and the tracking.* gains must be >= 0")
+    return p
+
+
+def check_barrel_id(i: int) -> int:
+    if not 1 <= i <= MAX_BARREL_ID:
+        raise ParameterInvalid(f"barrel_id must be in 1..{MAX_BARREL_ID}, got {i}")
+    return i
+
+
+class BarrelPorts:
+    """One barrel's LocalController and its topics on a node: the barrel's inputs in, its outputs out."""
+
+    def __init__(self, node: Node, i: int, p: dict):
+        self.node, self.barrel_id = node, i
         limits = CommandLimits(max_duration=p["max_segment_duration"], max_segment_distance=p["max_segment_distance"])
         gains = TrackingGains(p["tracking.k_x"], p["tracking.k_y"], p["tracking.k_psi"])
         try:
@@ -45,47 +71,23 @@ class BarrelNode(Node):
             raise ParameterInvalid(str(exc)) from exc
         self.ctl = LocalController(cfg)
         rel = qos_profile("reliable")
-        self.status_pub = self.create_publisher(BarrelStatus, topics.barrel_topic(i, "status"), rel)
-        self.odom_pub = self.create_publisher(Odometry, topics.barrel_topic(i, "odom"), rel)
-        self.wheel_pub = self.create_publisher(WheelCommand, topics.barrel_topic(i, "wheel_cmd"), rel)
-        self.create_subscription(BarrelCommand, topics.barrel_topic(i, "command"), self._on_command, rel)
-        self.create_subscription(WheelState, topics.barrel_topic(i, "wheel_state"), self._on_wheels, rel)
-        self.create_subscription(Heartbeat, topics.HEARTBEAT, self._on_heartbeat, qos_profile("heartbeat"))
-        self.create_timer(p["control_period"], self._control)
-        self.create_timer(1.0 / p["status_rate"], self._publish_status)
-        self.create_timer(1.0 / p["odom_rate"], self._publish_odom)
-        self.get_logger().info(f"barrel {i} up: {p['scheme']} scheme, control {1 / p['control_period']:.0f} Hz, "
-                               f"PID Kp={p['kp']} Ki={p['ki']} Kd={p['kd']} ({p['pid_form']}), heartbeat timeout "
-                               f"{p['heartbeat_timeout']} s")
-
-    def _params(self) -> dict:
-        defaults = {
-            "barrel_id": 0, "control_period": 0.05, "kp": 20.0, "ki": 0.8, "kd": 5.0, "pid_form": "per_cycle",
-            "scheme": "revised", "hold_deadband": 0.05, "tracking.k_x": 2.0, "tracking.k_y": 40.0, "tracking.k_psi": 6.0,
-            "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 2.0, "odom_rate": 10.0,
-            "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
-            "max_segment_distance": 3.0, "discrepancy_threshold": 0.5,
-        }
-        p = declare_params(self, defaults)
-        if not 1 <= p["barrel_id"] <= MAX_BARREL_ID:
-            raise ParameterInvalid(f"barrel_id must be in 1..{MAX_BARREL_ID}, got {p['barrel_id']}")
-        require_positive(p, ("control_period", "heartbeat_timeout", "wheel_state_timeout", "status_rate", "odom_rate",
-                             "wheel_radius", "track_width", "max_segment_duration", "max_segment_distance",
-                             "discrepancy_threshold"))
-        if min(p["hold_deadband"], p["tracking.k_x"], p["tracking.k_y"], p["tracking.k_psi"]) < 0:
-            raise ParameterInvalid("hold_deadband and the tracking.* gains must be >= 0")
-        return p
+        self.status_pub = node.create_publisher(BarrelStatus, topics.barrel_topic(i, "status"), rel)
+        self.odom_pub = node.create_publisher(Odometry, topics.barrel_topic(i, "odom"), rel)
+        self.wheel_pub = node.create_publisher(WheelCommand, topics.barrel_topic(i, "wheel_cmd"), rel)
+        node.create_subscription(BarrelCommand, topics.barrel_topic(i, "command"), self._on_command, rel)
+        node.create_subscription(WheelState, topics.barrel_topic(i, "wheel_state"), self._on_wheels, rel)
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self.node.get_clock().now().nanoseconds * 1e-9
 
     def _report(self) -> None:
         for level, text in self.ctl.log:
-            log_at(self.get_logger(), level, text)
+            log_at(self.node.get_logger(), level, f"barrel {self.barrel_id}: {text}" if self.node.get_name()
+                   != f"barrel_{self.barrel_id}" else text)
         self.ctl.log.clear()
 
     # -- inputs -------------------------------------------------------------------------------
-    def _on_heartbeat(self, msg: Heartbeat) -> None:
+    def on_heartbeat(self, msg: Heartbeat) -> None:
         self.ctl.on_heartbeat(self._now(), msg.counter, msg.run_enable, heartbeat_intact(msg))
 
     def _on_wheels(self, msg: WheelState) -> None:
@@ -95,34 +97,58 @@ class BarrelNode(Node):
     def _on_command(self, cmd: BarrelCommand) -> None:
         self.ctl.on_command(self._now(), cmd)
         self._report()
-        self._publish_status()
+        self.publish_status()
 
     # -- control cycle and outputs ------------------------------------------------------------
-    def _control(self) -> None:
+    def control(self) -> None:
         left, right = self.ctl.step(self._now())
         self._report()
         cmd = WheelCommand(barrel_id=self.barrel_id, left=left, right=right)
-        cmd.header.stamp = self.get_clock().now().to_msg()
+        cmd.header.stamp = self.node.get_clock().now().to_msg()
         cmd.header.frame_id = topics.barrel_frame(self.barrel_id)
         self.wheel_pub.publish(cmd)
 
-    def _publish_status(self) -> None:
+    def publish_status(self) -> None:
         c = self.ctl
         s = BarrelStatus(barrel_id=self.barrel_id, last_accepted_seq=c.last_accepted_seq,
                          last_rejected_seq=c.last_rejected_seq, last_reject_reason=c.last_reject_reason,
                          last_reject_detail=c.last_reject_detail, state=c.state, fault_flags=c.fault_flags)
-        s.header.stamp = self.get_clock().now().to_msg()
+        s.header.stamp = self.node.get_clock().now().to_msg()
         s.header.frame_id = topics.MAP_FRAME
         pose_to_msg(c.odom.pose, s.odom_pose)
         self.status_pub.publish(s)
 
-    def _publish_odom(self) -> None:
+    def publish_odom(self) -> None:
         o = Odometry()
-        o.header.stamp = self.get_clock().now().to_msg()
+        o.header.stamp = self.node.get_clock().now().to_msg()
         o.header.frame_id = topics.barrel_odom_frame(self.barrel_id)     # REP-105: continuous, never reset
         o.child_frame_id = topics.barrel_frame(self.barrel_id)
         o.pose.pose = planar_to_pose(*self.ctl.odom_continuous.pose)
         self.odom_pub.publish(o)
+
+
+def create_timers(node: Node, p: dict, ports: list) -> None:
+    """The heartbeat subscription and the control, status and odometry timers, each serving every barrel."""
+    node.create_subscription(Heartbeat, topics.HEARTBEAT, lambda m: [b.on_heartbeat(m) for b in ports],
+                             qos_profile("heartbeat"))
+    node.create_timer(p["control_period"], lambda: [b.control() for b in ports])
+    node.create_timer(1.0 / p["status_rate"], lambda: [b.publish_status() for b in ports])
+    node.create_timer(1.0 / p["odom_rate"], lambda: [b.publish_odom() for b in ports])
+
+
+class BarrelNode(Node):
+    """One barrel, as on a real robot."""
+
+    def __init__(self, name: str = "barrel_node"):
+        super().__init__(name)
+        p = barrel_params(self, {"barrel_id": 0})
+        self.barrel_id = check_barrel_id(p["barrel_id"])
+        self.ports = BarrelPorts(self, self.barrel_id, p)
+        self.ctl = self.ports.ctl
+        create_timers(self, p, [self.ports])
+        self.get_logger().info(f"barrel {self.barrel_id} up: {p['scheme']} scheme, control "
+                               f"{1 / p['control_period']:.0f} Hz, PID Kp={p['kp']} Ki={p['ki']} Kd={p['kd']} "
+                               f"({p['pid_form']}), heartbeat timeout {p['heartbeat_timeout']} s")
 
 
 def _make_node() -> BarrelNode:

@@ -64,7 +64,7 @@ class PlannerConfig:
     max_combinations: int = 256      # exhaustive mode: priority combinations tried at most
     mode: str = "prioritized"        # 'prioritized' (scales; prioritized_planning) or 'exhaustive' (thesis 3.4.5, N <= 6)
     search_budget: float = 30.0      # s: the search (either mode) stops after this
-    max_simulations: int = 400       # prioritized mode: period-by-period simulations at most
+    max_simulations: int = 400       # prioritized mode: orders (with their delays) tried at most
     lead_clearance: float = 0.65     # m, barrel centre to the lead robot (at the laser) at least
     time_law: int = time_law.TRAPEZOID  # how the barrels spread each segment over the period (rsb_common.time_law)
     peak_speed_fraction: float = 0.75   # share of max_speed the barrels' peak may reach: the calibrated robot's
@@ -354,7 +354,7 @@ def _topological(ids, edges):
     return order if len(order) == len(ids) else None
 
 
-def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=None, report: dict | None = None):
+def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=None):
     """Thesis 3.4.5 for one priority combination: period by period, each barrel in priority order moves as far
     along its path as the obstacles allow (against the higher barrels' motion in this period and the lower ones
     where they stand), else holds. A barrel does not stop within the safety distance of a higher barrel's
@@ -387,7 +387,6 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
         for a, b in edges:
             higher[b].add(a)
         motion = {}                                                     # decided this period: (xy (Q, 2), moving)
-        blocked = {}                                                    # who kept a holding barrel from its move
         progressed = False
         here = {j: paths[j].points(s_now[j]) for j in ids}
         near = _neighbours(ids, here, cfg, apart, wide)
@@ -440,12 +439,7 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             if chosen is None:                                          # even holding is unsafe: infeasible
                 if _DEBUG:
                     print(f"period {_period}: barrel {i} cannot even hold at s={s_now[i]:.2f}; states {s_now}")
-                if report is not None:
-                    report.update(s=dict(s_now), stuck=[i], cause="cannot hold", period=_period)
                 return None
-            if chosen[0] == "hold" and not done(i):
-                blocked[i] = _blockers(cfg, xy[-2] if turned[i] else xy[0], i, near, now_xy, higher[i], corridor,
-                                       grid_s, s_now, done, apart, wide, need)
             segs[i].append(chosen)
             progressed |= chosen[0] != "hold"
             if chosen[0] == "turn":
@@ -455,40 +449,7 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
             break                         # nobody moved: the next period is this one again, a deadlock
     if _DEBUG:
         print(f"deadlock: {s_now} turned {turned}")
-    if report is not None:
-        report.update(s=dict(s_now), stuck=[i for i in ids if not done(i)], period=_period,
-                      cause="cycle" if order is None else "deadlock", blockers=blocked if order is not None else {})
     return None
-
-
-def _blockers(cfg, xy, i, near, now_xy, higher, corridor, grid_s, s_now, done, apart, wide, need) -> set:
-    """The barrels that forbid barrel i its shortest move xy (Q, 2) this period: too close, hiding it, hidden by it
-    while they move, or whose remaining way it would park in."""
-    out = set()
-    alone = interval_visible_beams(cfg, xy, []) >= need
-    for j in near[i]:
-        oxy, omoving = now_xy(j)
-        if (np.linalg.norm(oxy - xy, axis=-1) < apart).any():
-            out.add(j)
-        elif (alone & (interval_visible_beams(cfg, xy, [oxy], wide) < need)).any():
-            out.add(j)
-        elif omoving:
-            rest = [now_xy(m)[0] for m in near[j] if m != i]
-            if ((interval_visible_beams(cfg, oxy, rest + [xy], wide) < need)
-                    & (interval_visible_beams(cfg, oxy, rest, wide) >= need)).any():
-                out.add(j)
-    if not out and alone.any():                  # hidden by several together: each that takes beams from it
-        for j in near[i]:
-            if (interval_visible_beams(cfg, xy, [now_xy(j)[0]], wide) < interval_visible_beams(cfg, xy, [])).any():
-                out.add(j)
-    for j in higher:
-        if done(j) or j in out:
-            continue
-        way = corridor[j][grid_s[j] >= s_now[j]]
-        if len(way) and ((np.linalg.norm(way - xy[-1], axis=-1) < apart).any()
-                         or (interval_visible_beams(cfg, way, [xy[-1]], wide) < need).any()):
-            out.add(j)
-    return out
 
 
 def _neighbours(ids: list, here: dict, cfg: PlannerConfig, apart: float, wide: float) -> dict:
