@@ -56,9 +56,9 @@ def wait_for_sim_time(domain_id: int, t: float, timeout=60.0) -> float | None:
         rclpy.try_shutdown(context=ctx)
 
 
-def start_run(bag: Path, *extra, idle=True):
-    """`rsb run` of the default scenario; idle: the lead does not deploy (a plumbing run)."""
-    return subprocess.Popen([sys.executable, str(RSB), "run", str(SCENARIO), "--bag", str(bag), "--quiet",
+def start_run(bag: Path, *extra, idle=True, scenario: Path = SCENARIO):
+    """`rsb run` of a scenario (default: scenarios/default.yaml); idle: the lead does not deploy (a plumbing run)."""
+    return subprocess.Popen([sys.executable, str(RSB), "run", str(scenario), "--bag", str(bag), "--quiet",
                              *(["--idle"] if idle else []), *map(str, extra)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
 

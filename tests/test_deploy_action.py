@@ -93,8 +93,10 @@ def graph(tmp_path_factory, ros_domain):
     bag = tmp_path_factory.mktemp("deploy") / "bag"
     # the lead does not deploy by itself; half real time (the barrels' 20 Hz control and the lead's heartbeat
     # keep their sim-time deadlines on a loaded 2-core machine; the plan still takes seconds of sim time)
-    # the exhaustive planner: its plan takes seconds, so the heartbeat is checked over a real planning window
-    proc = start_run(bag, "--duration", 400, "--rtf", RTF, "--planner", "exhaustive", idle=True)
+    # the exhaustive planner on the field test (70 combinations, about 3 s): the heartbeat is checked over planning
+    # windows of seconds
+    proc = start_run(bag, "--duration", 400, "--rtf", RTF, "--planner", "exhaustive", idle=True,
+                     scenario=REPO / "scenarios" / "lane_closure_field_test.yaml")
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
     op = Operator(info["domain_id"])

@@ -1,10 +1,12 @@
 """A generated 20-barrel lane closure through the real graph: `rsb run --fleet` (sim, lead, the recorder and one
 barrel_fleet process holding the 20 barrel controllers) completes with no contact, no barrel out of the work
-area, the safety distance kept, every final error within the lead's tolerance, and the 20 Hz control cycle held
+area, the safety distance kept, every final fix within the lead's 5-cm tolerance and every true final error within
+7 cm (the tolerance plus 2 cm of localization error at up to 13 m from the laser), and the 20 Hz control cycle held
 (no lock-step timeout: the simulator never waited 2 s for a barrel's answer)."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -15,7 +17,8 @@ from conftest import rsb
 from runhelpers import bag_messages
 
 BARRELS = 20
-MAX_FINAL_ERROR_M = 0.05     # the lead's final_tolerance
+FINAL_TOLERANCE_CM = 5.0     # the lead's final_tolerance, on its own fixes
+MAX_TRUE_FINAL_ERROR_M = 0.07
 
 pytestmark = pytest.mark.graph
 
@@ -28,12 +31,15 @@ def test_twenty_barrel_closure_through_the_graph(tmp_path):
     run = rsb("run", scenario, "--bag", bag, "--fleet", "--quiet", timeout=900)
     assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-3000:])
     assert "deployment completed" in run.stdout and "barrel_fleet: SIGINT" in run.stdout
+    fixes = re.search(r"final fixes within tolerance \(([^)]*)\)", run.stdout)
+    errors = {int(i): float(e) for i, e in re.findall(r"(\d+): ([\d.]+) cm", fixes.group(1))}
+    assert sorted(errors) == list(range(1, BARRELS + 1)) and max(errors.values()) <= FINAL_TOLERANCE_CM, errors
     out = tmp_path / "analysis.json"
     ana = rsb("analyze", bag, "--json", out, check=True)
     f = json.loads(out.read_text())
     print(ana.stdout)
     assert f["phase"] == "done"
-    assert f["max_final_error_m"] <= MAX_FINAL_ERROR_M, f
+    assert f["max_final_error_m"] <= MAX_TRUE_FINAL_ERROR_M, f
     assert f["collisions"] == 0 and f["work_area_violations"] == 0, f
     assert f["min_separation_m"] >= load_scenario(scenario).robot.safety_distance, f
     timeouts = [int(kv.value) for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status
