@@ -27,7 +27,7 @@ pytestmark = pytest.mark.graph
 
 BARRELS = 5
 WAIT = 300.0        # s wall at most for any one event (identification and planning under load)
-RTF = 0.5
+RTF = 1.0
 
 
 def _stamp(s) -> float:
@@ -91,10 +91,9 @@ def graph(tmp_path_factory, ros_domain):
     from rsb_msgs.msg import PlanarPose
 
     bag = tmp_path_factory.mktemp("deploy") / "bag"
-    # the lead does not deploy by itself; half real time (the barrels' 20 Hz control and the lead's heartbeat
-    # keep their sim-time deadlines on a loaded 2-core machine; the plan still takes seconds of sim time)
-    # the exhaustive planner on the field test (70 combinations, about 3 s): the heartbeat is checked over planning
-    # windows of seconds
+    # the lead does not deploy by itself; real time (the simulator's lock-step waits for the barrels and never
+    # catches up after a stall); the exhaustive planner on the field test (70 combinations, 1.5 s of CPU): the
+    # heartbeat is checked over planning windows of more than a second of sim time
     proc = start_run(bag, "--duration", 400, "--rtf", RTF, "--planner", "exhaustive", idle=True,
                      scenario=REPO / "scenarios" / "lane_closure_field_test.yaml")
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
@@ -240,7 +239,7 @@ def test_heartbeat_holds_10_hz_while_planning(graph):
     first_stop = min(t for t, ph in states if ph == LeadState.PHASE_STOPPED)
     for a, b in [*windows, (states[0][0] + 1.0, first_stop)]:       # each plan, and everything up to the cancel
         inside = hb[(hb[:, 0] >= a) & (hb[:, 0] <= b)]
-        assert b - a >= 1.0 and len(inside) >= 10, (a, b)
+        assert b - a >= 1.0 and len(inside) >= 10, (a, b, windows)
         rate = (len(inside) - 1) / (inside[-1, 0] - inside[0, 0])
         assert rate == pytest.approx(10.0, rel=0.01), (a, b, rate)
         assert inside[-1, 1] - inside[0, 1] == len(inside) - 1            # none missing

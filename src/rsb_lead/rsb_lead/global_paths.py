@@ -14,12 +14,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from rsb_common.geometry import distance_to_boundary, points_in_polygon, to_map_frame, to_robot_frame
 from rsb_common.paths import Parabola, SingularPath
 from rsb_common.scenario import RobotParams
+
+BOW_DEG_RAD = tuple(math.radians(d) for d in (30.0, -30.0, 60.0, -60.0))   # headings off the straight line
 
 
 class NoPath(ValueError):
@@ -51,17 +54,21 @@ class GlobalPath:
         """The farthest arc length one period's move from s0 may reach: the time law spreads arc length, not wheel
         travel, over the period, so the outer wheel's peak is the move's length times its steepest wheel travel per
         metre (1 + |curvature| D/2); that product stays within max_advance."""
-        s, w = self.table_s, self.table_wheel
+        s = self.table_s
         if s0 >= self.length - 1e-12:
             return self.length
         k0 = max(0, int(np.searchsorted(s, s0, side="right")) - 1)
-        slope = np.diff(w[k0:]) / np.maximum(np.diff(s[k0:]), 1e-12)
-        cm = np.maximum.accumulate(np.maximum(slope, 1.0))
+        cm = np.maximum.accumulate(self._slope[k0:])
         over = np.flatnonzero((s[k0 + 1:] - s0) * cm > max_advance + 1e-12)
         if not len(over):
             return self.length
         k = over[0]
         return float(max(s[k0 + k] if k > 0 else s0, min(s[k0 + k + 1], s0 + max_advance / cm[k])))
+
+    @cached_property
+    def _slope(self) -> np.ndarray:
+        """Wheel travel per metre of arc on each table interval, at least 1."""
+        return np.maximum(np.diff(self.table_wheel) / np.maximum(np.diff(self.table_s), 1e-12), 1.0)
 
     @property
     def length(self) -> float:
@@ -151,10 +158,11 @@ def path_periods(path: GlobalPath, max_advance: float) -> int:
 
 
 def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, table_step: float = 0.01,
-                 track_width: float = RobotParams.track_width) -> list:
+                 track_width: float = RobotParams.track_width, bows: bool = True) -> list:
     """The paths a barrel can take to its target with the existing commands (a turn in place, then a parabola):
     the thesis's parabola after the smallest turn that makes it valid (3.3), and a turn onto the straight line to
-    the target, facing it or backing along it (the thesis's future work: better paths where the parabola is poor).
+    the target, facing it or backing along it, and parabolas after a turn 30 or 60 deg off that line, bowing out to
+    either side (the thesis's future work: better paths where the parabola is poor).
     Every one stays inside the work area; empty when none does."""
     out = []
     try:
@@ -166,13 +174,18 @@ def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, 
     if math.hypot(dx, dy) < 1e-3:
         return out
     bearing = math.atan2(dy, dx)
-    for heading in (bearing, bearing + math.pi):
+    # straight, facing the target or backing along the line; then parabolas that bow out to either side
+    # (a turn onto a heading off the line): ways around what stands on the straight one
+    for off in (0.0, math.pi, *(BOW_DEG_RAD if bows else ())):
+        heading = bearing + off
         turn = math.remainder(heading - start[2], 2 * math.pi)
         if abs(turn) < 1e-9:
-            continue                       # the straight line without a turn is the parabola's own first candidate
+            continue                       # without a turn it is the thesis's parabola, the first candidate
         try:
             path = _build(barrel_id, start, target, start[2] + turn, turn, table_step, track_width)
         except SingularPath:
+            continue
+        if 2.0 * abs(path.parabola.c) > 2.0 / track_width:     # tighter than the inner wheel at rest
             continue
         if _inside(path, work_area, margin):
             out.append(path)
@@ -183,7 +196,7 @@ def fastest_path(barrel_id: int, start, target, work_area, max_advance: float, m
                  table_step: float = 0.01, track_width: float = RobotParams.track_width) -> GlobalPath:
     """Of path_options, the one that completes in the fewest periods (then the least wheel travel): chosen by
     completion time, not by rule. NoPath when there is none."""
-    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width)
+    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width, bows=False)
     if not opts:
         raise NoPath(f"barrel {barrel_id}: no path from ({start[0]:.2f}, {start[1]:.2f}) to "
                      f"({target[0]:.2f}, {target[1]:.2f}) stays inside the work area (parabola after any turn in "

@@ -15,7 +15,7 @@ from rsb_common.scenario import Scenario
 
 from . import formation
 from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
-from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods
+from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods, plan_global_path
 from .plan_validation import validate
 
 
@@ -108,11 +108,28 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
                              track_width=cfg.track_width)
             options[i] = by_completion(opts, cfg.max_advance, cfg.track_width)
             paths[i] = options[i][0]
-        try:
-            plan = plan_velocities(paths, cfg, options)
+        # The exhaustive search has one path per barrel: the fastest alone, then the thesis's own parabola (the
+        # first option) where that differs. The prioritized mode chooses among the options itself.
+        path_sets = [paths]
+        if cfg.mode == "exhaustive":
+            thesis = dict(paths)
+            for i in paths:
+                try:
+                    thesis[i] = plan_global_path(i, starts[i], targets.get(i, starts[i][:2]),
+                                                 scenario.world.work_area, track_width=cfg.track_width)
+                except NoPath:
+                    pass
+            if any(thesis[i].turn != paths[i].turn or thesis[i].parabola != paths[i].parabola for i in paths):
+                path_sets.append(thesis)
+        plan = None
+        for ps in path_sets:
+            try:
+                plan = plan_velocities(ps, cfg, options)
+                break
+            except Infeasible as exc:
+                first_error = first_error or exc
+        if plan is not None:
             break
-        except Infeasible as exc:
-            first_error = first_error or exc
     else:
         raise first_error
     elapsed = time.perf_counter() - t0

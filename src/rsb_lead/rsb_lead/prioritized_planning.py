@@ -280,6 +280,12 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         for j in list(team.planned):
             if j not in order[:keep_prefix]:
                 del team.planned[j]
+        kept = 0                                      # the prefix kept is only what is planned of it
+        while kept < keep_prefix and order[kept] in team.planned:
+            kept += 1
+        for j in order[kept:]:
+            team.planned.pop(j, None)
+        keep_prefix = kept
         failed = None
         for pos in range(keep_prefix, len(order)):
             k = order[pos]
@@ -293,6 +299,7 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         if failed is None:
             plans = {i: BarrelPlan(team.chosen[i], team.planned[i].segments, cfg.period, cfg.time_law) for i in ids}
             return OrderResult(plans, order, pairs, tried, None, set(), 0.0)
+        key = tuple(sorted(not_before.items()))
         pos = order.index(failed)
         earlier = [order.index(j) for j in blockers if order.index(j) < pos]
         later = [order.index(j) for j in blockers if order.index(j) > pos]
@@ -308,16 +315,18 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         new = None
         for target in sorted(earlier):
             cand = order[:target] + [failed] + [x for x in order[target:] if x != failed]
-            if (tuple(cand), tuple(sorted(not_before.items()))) not in seen:
+            if (tuple(cand), key) not in seen:
                 new, keep_prefix = cand, target
                 break
         if new is None:
             for target in sorted(later):                # a later barrel standing in its way: let that one go first
                 blocker = order[target]
                 cand = order[:pos] + [blocker] + [x for x in order[pos:] if x != blocker]
-                if (tuple(cand), tuple(sorted(not_before.items()))) not in seen:
+                if (tuple(cand), key) not in seen:
                     new, keep_prefix = cand, pos
                     break
+        if new is None and (tuple([failed] + [x for x in order if x != failed]), key) not in seen:
+            new, keep_prefix = [failed] + [x for x in order if x != failed], 0       # it goes first of all
         if new is None:
             break
         order = new
