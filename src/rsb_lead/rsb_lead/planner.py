@@ -19,6 +19,9 @@ from .global_paths import NoPath, by_completion, fastest_path, path_options, pat
 from .plan_validation import validate
 
 
+COST_TABLE_STEP = 0.05   # m: the assignment's N x N paths only need their periods, on a coarser table
+
+
 @dataclass
 class PlanResult:
     plan: Plan
@@ -61,7 +64,7 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
         for b, p in enumerate(points):
             try:
                 path = fastest_path(i, starts[i], p, scenario.world.work_area, cfg.max_advance,
-                                    track_width=cfg.track_width)
+                                    table_step=COST_TABLE_STEP, track_width=cfg.track_width)
             except NoPath:
                 continue
             cost[a, b] = path_periods(path, cfg.max_advance) * cfg.period     # its completion time alone
