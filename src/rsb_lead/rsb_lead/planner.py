@@ -18,7 +18,6 @@ from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
 from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods, plan_global_path
 from .plan_validation import validate
 
-
 COST_TABLE_STEP = 0.05   # m: the assignment's N x N paths only need their periods, on a coarser table
 
 
