@@ -19,6 +19,8 @@ from .global_paths import NoPath, by_completion, fastest_path, path_options, pat
 from .plan_validation import validate
 
 COST_TABLE_STEP = 0.05   # m: the assignment's N x N paths only need their periods, on a coarser table
+EXHAUSTIVE_FALLBACK_N = 6   # a prioritized refusal of this many barrels or fewer is tried by the exhaustive search
+SMALL_TEAM = 7              # up to this many barrels, further assignments by enumeration
 
 
 @dataclass
@@ -49,7 +51,8 @@ def choose_targets(scenario: Scenario, cfg: PlannerConfig, starts: dict | None =
     return next(iter(target_assignments(scenario, cfg, starts, 1)))
 
 
-def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | None = None, limit: int = 3):
+def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | None = None, limit: int = 3,
+                       small_limit: int = 6):
     """The bottleneck assignment first (thesis 6.3), then the shortest ones within one, two ... periods more: the
     velocity planner may find no plan for the first (thesis 3.5: difficult situations). Fixed targets: one."""
     starts = starts or {b.id: b.pose for b in scenario.barrels}
@@ -86,6 +89,17 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
         if tuple(assignment) not in seen:
             seen.add(tuple(assignment))
             yield {ids[assignment[b]]: tuple(points[b]) for b in range(len(points))}
+    if len(ids) > SMALL_TEAM:                          # 8! orders: keep to the matchings above
+        return
+    # a small team: the other assignments in order of (slowest, total) travel time, as many as `small_limit`
+    import itertools
+    others = []
+    for perm in itertools.permutations(range(len(ids)), len(points)):
+        c = [cost[perm[b], b] for b in range(len(points))]
+        if perm not in seen and np.all(np.isfinite(c)):
+            others.append((max(c), sum(c), perm))
+    for _, _, perm in sorted(others)[:small_limit]:
+        yield {ids[perm[b]]: tuple(points[b]) for b in range(len(points))}
 
 
 def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: dict | None = None,
@@ -98,41 +112,49 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     if unknown:
         raise ValueError(f"start poses given for barrels {unknown} that the scenario does not have")
     first_error = None
-    for targets in target_assignments(scenario, cfg, starts):
-        if len(targets) > len(starts):
-            raise ValueError(f"{len(targets)} targets but {len(starts)} barrels")
-        paths, options = {}, {}
-        for i in sorted(starts):
-            target = targets.get(i, starts[i][:2])             # a barrel without a target stays
-            opts = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
-            if not opts:                                       # the refusal names the barrel and the target
-                fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
-                             track_width=cfg.track_width)
-            options[i] = by_completion(opts, cfg.max_advance, cfg.track_width)
-            paths[i] = options[i][0]
-        # The exhaustive search has one path per barrel: the fastest alone, then the thesis's own parabola (the
-        # first option) where that differs. The prioritized mode chooses among the options itself.
-        path_sets = [paths]
-        if cfg.mode == "exhaustive":
-            thesis = dict(paths)
-            for i in paths:
+    # Pass 1: the configured mode over the assignments; pass 2, for a prioritized refusal of a team at the
+    # thesis's scale: the thesis's exhaustive search (the reference mode), with its fallback to the parabolas.
+    passes = [cfg]
+    if cfg.mode == "prioritized" and len(starts) <= EXHAUSTIVE_FALLBACK_N:
+        passes.append(replace(cfg, mode="exhaustive"))
+    plan = None
+    for mode_cfg in passes:
+        for targets in target_assignments(scenario, cfg, starts):
+            if len(targets) > len(starts):
+                raise ValueError(f"{len(targets)} targets but {len(starts)} barrels")
+            paths, options = {}, {}
+            for i in sorted(starts):
+                target = targets.get(i, starts[i][:2])             # a barrel without a target stays
+                opts = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+                if not opts:                                       # the refusal names the barrel and the target
+                    fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
+                                 track_width=cfg.track_width)
+                options[i] = by_completion(opts, cfg.max_advance, cfg.track_width)
+                paths[i] = options[i][0]
+            # The exhaustive search has one path per barrel: the fastest alone, then the thesis's own parabola
+            # where that differs. The prioritized mode chooses among the options itself.
+            path_sets = [paths]
+            if mode_cfg.mode == "exhaustive":
+                thesis = dict(paths)
+                for i in paths:
+                    try:
+                        thesis[i] = plan_global_path(i, starts[i], targets.get(i, starts[i][:2]),
+                                                     scenario.world.work_area, track_width=cfg.track_width)
+                    except NoPath:
+                        pass
+                if any(thesis[i].turn != paths[i].turn or thesis[i].parabola != paths[i].parabola for i in paths):
+                    path_sets.append(thesis)
+            for ps in path_sets:
                 try:
-                    thesis[i] = plan_global_path(i, starts[i], targets.get(i, starts[i][:2]),
-                                                 scenario.world.work_area, track_width=cfg.track_width)
-                except NoPath:
-                    pass
-            if any(thesis[i].turn != paths[i].turn or thesis[i].parabola != paths[i].parabola for i in paths):
-                path_sets.append(thesis)
-        plan = None
-        for ps in path_sets:
-            try:
-                plan = plan_velocities(ps, cfg, options)
+                    plan = plan_velocities(ps, mode_cfg, options)
+                    break
+                except Infeasible as exc:
+                    first_error = first_error or exc
+            if plan is not None:
                 break
-            except Infeasible as exc:
-                first_error = first_error or exc
         if plan is not None:
             break
-    else:
+    if plan is None:
         raise first_error
     elapsed = time.perf_counter() - t0
     report = validate(plan, scenario.world.work_area, features=scenario.world.features if features is None
