@@ -50,7 +50,6 @@ class OrderResult:
     simulations: int          # orders tried
     failed: int | None        # the barrel that found no motion in the last order tried
     blockers: set             # who kept it from moving
-    where: float              # its progress when it was stuck (m)
 
 
 def _precedence(pairs: list, paths: dict, cfg: PlannerConfig) -> dict:
@@ -270,7 +269,7 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
     order = conflict_order(ids, pairs, paths, cfg)
     team = _Team(paths, cfg, pairs, static, options)
     tried, seen = 0, set()
-    failed, blockers, where = None, set(), 0.0
+    failed, blockers = None, set()
     keep_prefix = 0
     delays: dict = {}                  # id -> times its arrival was put off
     not_before: dict = {}              # id -> earliest period end it may arrive at
@@ -293,12 +292,11 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
             m = team.plan_one(k, blame, not_before.get(k, 0))
             if m is None:
                 failed, blockers = k, {j for j in blame if j in team.planned or j in team.nb[k]}
-                where = 0.0
                 break
             team.planned[k] = m
         if failed is None:
             plans = {i: BarrelPlan(team.chosen[i], team.planned[i].segments, cfg.period, cfg.time_law) for i in ids}
-            return OrderResult(plans, order, pairs, tried, None, set(), 0.0)
+            return OrderResult(plans, order, pairs, tried, None, set())
         key = tuple(sorted(not_before.items()))
         pos = order.index(failed)
         earlier = [order.index(j) for j in blockers if order.index(j) < pos]
@@ -330,4 +328,4 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         if new is None:
             break
         order = new
-    return OrderResult(None, order, pairs, tried, failed, blockers, where)
+    return OrderResult(None, order, pairs, tried, failed, blockers)
