@@ -124,7 +124,7 @@ class SimNode(Node):
             self.wheel_pubs.append(self.create_publisher(WheelState, topics.barrel_topic(i, "wheel_state"), rel))
             self.gt_odom_pubs.append(self.create_publisher(Odometry, topics.sim_ground_truth_topic(i), rel))
             self.create_subscription(WheelCommand, topics.barrel_topic(i, "wheel_cmd"),
-                                     lambda m, k=k, i=i: self._on_wheel_cmd(k, i, m), rel)
+                                     lambda m, k=k, i=i: self._on_wheel_cmd(k, i, m), qos_profile("motor", depth=10))
         self.event_pub = self.create_publisher(SimEvent, topics.SIM_EVENTS, qos_profile("events"))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, rel)
         self.cmd_pubs = {}
@@ -273,8 +273,17 @@ class SimNode(Node):
         if bool(np.all(self.last_cmd_time >= self._t() - 1e-9)):
             return True
         if now - self.waiting_since < self.lockstep_timeout:
+            if np.any(self.last_cmd_time < 0.0):
+                # Start-up handshake: a barrel's /clock reader can match after the first clock messages went out
+                # (best effort and volatile, the QoS of rclpy's time source), and then waits for a time this node
+                # would only publish after its answer. Until each barrel has answered once (which proves both
+                # directions matched), the current time is repeated every tick; never again after that.
+                self._publish_clock(self._t())
             return False
         self.lockstep_timeouts += 1
+        missing = [i for i, t in zip(self.ids, self.last_cmd_time, strict=True) if t < self._t() - 1e-9]
+        self.get_logger().warn(f"lock-step timeout at t={self._t():.2f} s: no WheelCommand for this period from "
+                               f"barrel(s) {missing} within {self.lockstep_timeout} s")
         return True
 
     def _advance(self, end: int) -> None:
