@@ -104,12 +104,16 @@ def beam_span(cfg: PlannerConfig, xy, radius: float | None = None):
 def interval_visible_beams(cfg: PlannerConfig, target, occluders, occluder_radius: float | None = None) -> np.ndarray:
     """Beams that hit `target` (..., 2) and no nearer occluder (list of (..., 2) arrays broadcasting with it), the
     occluders `occluder_radius` wide (default the barrels' radius)."""
-    lo, hi, rng = beam_span(cfg, target)
+    return visible_beams_behind(beam_span(cfg, target), [beam_span(cfg, occ, occluder_radius) for occ in occluders])
+
+
+def visible_beams_behind(target_span, occluder_spans) -> np.ndarray:
+    """interval_visible_beams from beam spans already computed (beam_span of the target, and of each occluder)."""
+    lo, hi, rng = target_span
     count = np.maximum(hi - lo + 1, 0)
     # blocked beams: union of the nearer occluders' spans within [lo, hi]; spans are few, so merge them
     spans = []
-    for occ in occluders:
-        olo, ohi, orng = beam_span(cfg, occ, occluder_radius)
+    for olo, ohi, orng in occluder_spans:
         nearer = orng < rng
         spans.append((np.where(nearer, np.maximum(olo, lo), 1), np.where(nearer, np.minimum(ohi, hi), 0)))
     if not spans:
@@ -282,7 +286,9 @@ def interacting_pairs(paths: dict, cfg: PlannerConfig, pts: dict, apart: float) 
     owner = np.concatenate([np.full(len(pts[i]), k) for k, i in enumerate(ids)])
     tree = cKDTree(np.vstack([pts[i] for i in ids]))
     close = tree.query_pairs(apart, output_type="ndarray")
-    pairs = {(min(a, b), max(a, b)) for a, b in zip(owner[close[:, 0]], owner[close[:, 1]], strict=True) if a != b}
+    a, b = owner[close[:, 0]], owner[close[:, 1]]
+    keys = np.unique((np.minimum(a, b) * len(ids) + np.maximum(a, b))[a != b])
+    pairs = {(int(k // len(ids)), int(k % len(ids))) for k in keys}
     wide = cfg.radius + cfg.occlusion_margin
     lo, hi, moves = np.empty(len(ids)), np.empty(len(ids)), np.empty(len(ids), bool)
     for k, i in enumerate(ids):

@@ -25,7 +25,15 @@ import numpy as np
 
 from rsb_common import time_law
 
-from .coordination_space import BarrelPlan, PlannerConfig, _grid, interacting_pairs, interval_visible_beams
+from .coordination_space import (
+    BarrelPlan,
+    PlannerConfig,
+    _grid,
+    beam_span,
+    interacting_pairs,
+    interval_visible_beams,
+    visible_beams_behind,
+)
 from .global_paths import by_completion, path_periods
 
 BEAM_WIDTH = 8            # states kept per period: the farthest along, and the one that has not left
@@ -123,6 +131,7 @@ class _Team:
         self.apart = cfg.safety_distance + cfg.separation_margin
         self.wide = cfg.radius + cfg.occlusion_margin
         self.need = cfg.min_beams + cfg.beam_margin
+        self._span_cache: dict = {}
 
     def at(self, j: int, t: int) -> np.ndarray:
         """Barrel j's positions (Q, 2) in period t: planned, or standing at its start."""
@@ -130,6 +139,16 @@ class _Team:
         if m is None:
             return np.broadcast_to(self.start[j], (self.cfg.samples, 2))
         return m.xy[min(t, len(m.xy) - 1)]
+
+    def spans(self, j: int, t: int, wide: bool = True):
+        """beam_span of barrel j's positions in period t (as an occluder, widened; or as a target), cached per motion."""
+        m = self.planned.get(j)
+        key = (j, -1 if m is None else min(t, len(m.xy) - 1), wide)
+        hit = self._span_cache.get(key)
+        if hit is None or hit[0] is not m:
+            hit = (m, beam_span(self.cfg, self.at(j, t), self.wide if wide else None))
+            self._span_cache[key] = hit
+        return hit[1]
 
     def moving(self, j: int, t: int) -> bool:
         m = self.planned.get(j)
@@ -145,22 +164,28 @@ class _Team:
             if blame is not None and bad.any():
                 blame[j] = blame.get(j, 0) + int(bad.sum())
             ok &= ~bad
+        mine = beam_span(self.cfg, xy)
         if occ and moving.any():
-            seen = interval_visible_beams(self.cfg, xy, occ, self.wide) >= self.need
+            occ_spans = [self.spans(j, t) for j in nb]
+            seen = visible_beams_behind(mine, occ_spans) >= self.need
             hidden = moving & ~seen.all(axis=1)
             if blame is not None and hidden.any():
-                for j, o in zip(nb, occ, strict=True):
-                    if (interval_visible_beams(self.cfg, xy[hidden], [o], self.wide) < self.need).any():
+                part = tuple(a[hidden] for a in mine)
+                for j, sp in zip(nb, occ_spans, strict=True):
+                    if (visible_beams_behind(part, [sp]) < self.need).any():
                         blame[j] = blame.get(j, 0) + 1
             ok &= ~hidden
         elif moving.any():
-            ok &= ~moving | (interval_visible_beams(self.cfg, xy, []) >= self.need).all(axis=1)
+            ok &= ~moving | (visible_beams_behind(mine, []) >= self.need).all(axis=1)
+        mine_wide = None
         for j in nb:                                   # a planned barrel moving now stays visible behind k
             if not self.moving(j, t):
                 continue
-            rest = [self.at(m, t) for m in self.nb[j] if m != k]
-            hides = ~(interval_visible_beams(self.cfg, self.at(j, t)[None], rest + [xy], self.wide)
-                      >= self.need).all(axis=1)
+            if mine_wide is None:
+                mine_wide = beam_span(self.cfg, xy, self.wide)
+            rest = [self.spans(m, t) for m in self.nb[j] if m != k]
+            target = tuple(a[None] for a in self.spans(j, t, wide=False))
+            hides = ~(visible_beams_behind(target, rest + [mine_wide]) >= self.need).all(axis=1)
             if blame is not None and hides.any():
                 blame[j] = blame.get(j, 0) + int(hides.sum())
             ok &= ~hides
