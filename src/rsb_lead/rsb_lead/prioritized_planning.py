@@ -220,6 +220,7 @@ class _Team:
         # a state: (s, turned, parent index, segment)
         layers = [[(0.0, turned0, -1, None)]]
         steps = np.linspace(1.0, 0.0, MOVE_STEPS + 1)[:-1]
+        static_from = max(self.horizon(), not_before)
         for t in range(self.T):
             cands = []                                   # (s0, s1, kind, parent)
             for p, (s, turned, _, _) in enumerate(layers[-1]):
@@ -255,6 +256,10 @@ class _Team:
             least = min(states, key=lambda st: st[0])
             if least not in keep:
                 keep.append(least)                       # the one that waited longest: a safe place to wait
+            # From the horizon on the others stand still and the search is a function of its last layer alone: a
+            # layer equal to the one before it would repeat forever, so k has no motion (exact, not a cut-off).
+            if t >= static_from and {st[:2] for st in keep} == {st[:2] for st in layers[-1]}:
+                return None
             layers.append(keep)
             for idx, st in enumerate(keep):
                 if st[1] and st[0] >= path.length - 1e-9 and self._may_stay(k, t + 1, path.points(path.length)):
