@@ -144,3 +144,33 @@ def test_a_move_is_bounded_by_the_outer_wheels_peak():
     k = curved.table_s <= e
     slope = max(float(np.max(np.diff(curved.table_wheel[k]) / np.diff(curved.table_s[k]))), 1.0)
     assert e * slope <= 1.5 + 1e-6 and e < 1.5
+
+
+def test_path_through_an_intermediate_point():
+    """Two tangent parabolas through a point beside the straight way: the path passes the point, its heading is
+    continuous there, it is driven forwards and stays in the work area; path_options offers such paths."""
+    from rsb_lead.global_paths import _build_via, path_options, via_points
+    area = [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0)]
+    start, target = (0.0, 0.0, 0.3), (6.0, 0.0)
+    vias = via_points(start, target)
+    assert vias[0] == pytest.approx((3.0, 1.2)) and vias[3] == pytest.approx((3.0, -2.4))   # 0.2, -0.4 x 6 m
+    path = _build_via(1, start, vias[0], target, 0.6, 0.3, 0.01, 0.4)
+    k = int(np.argmin(np.linalg.norm(path.table_xy - vias[0], axis=1)))
+    assert np.linalg.norm(path.table_xy[k] - vias[0]) < 1e-9 and path.via == pytest.approx(vias[0])
+    assert np.max(np.abs(np.diff(path.table_yaw))) < 0.02                # no kink: tangent at the point
+    assert path.points(path.length) == pytest.approx(target, abs=1e-9) and path.parabola.direction > 0
+    opts = path_options(1, start, target, area)
+    assert any(p.via is not None for p in opts)
+    assert not any(p.via is not None for p in path_options(1, start, target, area, vias=False))
+    narrow = [(-1.0, -0.5), (8.0, -0.5), (8.0, 0.5), (-1.0, 0.5)]          # no room beside the way
+    assert not any(p.via is not None for p in path_options(1, (0.0, 0.0, 0.0), target, narrow))
+
+
+def test_a_plan_through_an_intermediate_point_validates():
+    """On the field test's shoulder placement of seed 22 one barrel's fastest way in the team goes through an
+    intermediate point (chosen by completion time among the path options); the plan passes the validator."""
+    from rsb_lead.placement import random_shoulder
+    sc = random_shoulder(load_scenario(FIELD), 22)
+    res = plan_scenario(sc)
+    assert res.validation["ok"], res.validation["problems"]
+    assert [i for i, b in res.plan.barrels.items() if b.path.via is not None]

@@ -267,6 +267,10 @@ class Deployment:
         self._enter(EXECUTE, now)
         self.log.append(("info", f"plan: makespan {self.plan.plan.makespan:.0f} s (lower bound "
                                  f"{self.plan.plan.lower_bound():.1f} s), computed in {self.plan.plan_time_s:.2f} s"))
+        for i, bp in sorted(self.plan.plan.barrels.items()):
+            if bp.path.via is not None:
+                self.log.append(("info", f"plan: barrel {i} drives through the intermediate point "
+                                         f"({bp.path.via[0]:.2f}, {bp.path.via[1]:.2f})"))
         return self._execute(now)
 
     def _execute(self, now: float) -> list:

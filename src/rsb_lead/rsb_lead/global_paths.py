@@ -23,6 +23,9 @@ from rsb_common.paths import Parabola, SingularPath
 from rsb_common.scenario import RobotParams
 
 BOW_DEG_RAD = tuple(math.radians(d) for d in (30.0, -30.0, 60.0, -60.0))   # headings off the straight line
+VIA_OFFSETS = (0.2, -0.2, 0.4, -0.4)   # intermediate points beside the straight way's midpoint, x its length ...
+VIA_MOST = 3.0                         # ... at most this far (m)
+VIA_TURNS_RAD = tuple(math.radians(d) for d in (0.0, 25.0, 50.0))   # headings past the point, away from the target
 
 
 class NoPath(ValueError):
@@ -31,7 +34,8 @@ class NoPath(ValueError):
 
 @dataclass(frozen=True)
 class GlobalPath:
-    """One barrel's path: an optional turn in place at the start, then the parabola to the target."""
+    """One barrel's path: an optional turn in place at the start, then the parabola to the target (or two tangent
+    parabolas through an intermediate point)."""
     barrel_id: int
     start: tuple                 # (x, y, yaw) map frame
     target: tuple                # (x, y)
@@ -42,6 +46,8 @@ class GlobalPath:
     table_xy: np.ndarray         # ... and the map points on it (k, 2), for fast interpolation
     table_yaw: np.ndarray        # robot yaw along the path (rad, unwrapped)
     table_wheel: np.ndarray      # the outer wheel's travel (m) from the start: ds + |dyaw| D/2
+    via: tuple | None = None     # (x, y): an intermediate point; the parabola then ends there, and a second one,
+                                 # tangent to it, goes on to the target (the tables hold both)
 
     def s_at_wheel(self, w) -> np.ndarray:
         """Arc length at which the outer wheel has travelled w (inverse of table_wheel)."""
@@ -110,6 +116,35 @@ def _build(barrel_id, start, target, heading, turn, table_step, track_width):
                       _wheel_travel(s, yaw, track_width))
 
 
+def _build_via(barrel_id, start, via, target, heading, turn, table_step, track_width):
+    """Two parabolas (eq. 3-1 twice), forward only: from the start along `heading` to `via`, then from `via` along
+    the first one's final heading to the target. Raises SingularPath when either does not exist, is driven
+    backwards, or is tighter than the inner wheel at rest."""
+    first = _build(barrel_id, start, via, heading, turn, table_step, track_width)
+    h1 = float(first.table_yaw[-1])
+    second = _build(barrel_id, (via[0], via[1], h1), target, h1, 0.0, table_step, track_width)
+    for piece in (first, second):
+        if piece.parabola.direction < 0 or 2.0 * abs(piece.parabola.c) > 2.0 / track_width:
+            raise SingularPath("a piece of the path through the intermediate point is backwards or too tight")
+    s = np.concatenate([first.table_s, first.length + second.table_s[1:]])
+    xy = np.vstack([first.table_xy, second.table_xy[1:]])
+    yaw = np.concatenate([first.table_yaw, second.table_yaw[1:] - second.table_yaw[0] + first.table_yaw[-1]])
+    return GlobalPath(barrel_id, tuple(start), tuple(target), heading, turn, first.parabola, s, xy, yaw,
+                      _wheel_travel(s, yaw, track_width), via=(float(via[0]), float(via[1])))
+
+
+def via_points(start, target, offsets=VIA_OFFSETS, most: float = VIA_MOST) -> list:
+    """Intermediate points beside the straight way: its midpoint moved perpendicular to it by `offsets` (signed, to
+    the left of travel) times the way's length, at most `most` m."""
+    sx, sy, tx, ty = start[0], start[1], target[0], target[1]
+    d = math.hypot(tx - sx, ty - sy)
+    if d < 1e-6:
+        return []
+    nx, ny = -(ty - sy) / d, (tx - sx) / d
+    return [((sx + tx) / 2.0 + math.copysign(min(abs(o) * d, most), o) * nx,
+             (sy + ty) / 2.0 + math.copysign(min(abs(o) * d, most), o) * ny) for o in offsets]
+
+
 def _inside(path: GlobalPath, work_area, margin: float) -> bool:
     pts = path.table_xy[:: max(1, len(path.table_xy) // 200)]
     if not points_in_polygon(np.vstack([pts, path.table_xy[-1:]]), work_area).all():
@@ -158,11 +193,12 @@ def path_periods(path: GlobalPath, max_advance: float) -> int:
 
 
 def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, table_step: float = 0.01,
-                 track_width: float = RobotParams.track_width, bows: bool = True) -> list:
+                 track_width: float = RobotParams.track_width, bows: bool = True, vias: bool = True) -> list:
     """The paths a barrel can take to its target with the existing commands (a turn in place, then a parabola):
     the thesis's parabola after the smallest turn that makes it valid (3.3), and a turn onto the straight line to
-    the target, facing it or backing along it, and parabolas after a turn 30 or 60 deg off that line, bowing out to
-    either side (the thesis's future work: better paths where the parabola is poor).
+    the target, facing it or backing along it, parabolas after a turn 30 or 60 deg off that line, bowing out to
+    either side, and two tangent parabolas through a point beside the straight way (the thesis's future work:
+    better paths where the parabola is poor).
     Every one stays inside the work area; empty when none does."""
     out = []
     try:
@@ -189,6 +225,26 @@ def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, 
             continue
         if _inside(path, work_area, margin):
             out.append(path)
+    if vias:
+        # through an intermediate point beside the straight way: a turn in place to face it (or none), a parabola to
+        # it, and one tangent to that on to the target
+        for via in via_points(start, target):
+            face = math.atan2(via[1] - start[1], via[0] - start[0])
+            toward = math.copysign(1.0, math.remainder(math.atan2(target[1] - via[1], target[0] - via[0]) - face,
+                                                       2 * math.pi))
+            # no turn, or a turn to face the point or to a heading past it on the far side from the target (the
+            # first parabola then arrives turned toward the target): the one of least wheel travel
+            turns = {0.0, *(math.remainder(face - toward * d - start[2], 2 * math.pi) for d in VIA_TURNS_RAD)}
+            valid = []
+            for turn in turns:
+                try:
+                    path = _build_via(barrel_id, start, via, target, start[2] + turn, turn, table_step, track_width)
+                except SingularPath:
+                    continue
+                if _inside(path, work_area, margin):
+                    valid.append(path)
+            if valid:
+                out.append(min(valid, key=lambda p: float(p.table_wheel[-1]) + abs(p.turn) * track_width / 2.0))
     return out
 
 
@@ -196,7 +252,7 @@ def fastest_path(barrel_id: int, start, target, work_area, max_advance: float, m
                  table_step: float = 0.01, track_width: float = RobotParams.track_width) -> GlobalPath:
     """Of path_options, the one that completes in the fewest periods (then the least wheel travel): chosen by
     completion time, not by rule. NoPath when there is none."""
-    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width, bows=False)
+    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width, bows=False, vias=False)
     if not opts:
         raise NoPath(f"barrel {barrel_id}: no path from ({start[0]:.2f}, {start[1]:.2f}) to "
                      f"({target[0]:.2f}, {target[1]:.2f}) stays inside the work area (parabola after any turn in "

@@ -117,7 +117,7 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     passes = [cfg]
     if cfg.mode == "prioritized" and len(starts) <= EXHAUSTIVE_FALLBACK_N:
         passes.append(replace(cfg, mode="exhaustive"))
-    plan = None
+    plan, least = None, None
     for mode_cfg in passes:
         for targets in target_assignments(scenario, cfg, starts):
             if len(targets) > len(starts):
@@ -146,20 +146,32 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
                     path_sets.append(thesis)
             for ps in path_sets:
                 try:
-                    plan = plan_velocities(ps, mode_cfg, options)
-                    break
+                    found = plan_velocities(ps, mode_cfg, options)
                 except Infeasible as exc:
                     first_error = first_error or exc
-            if plan is not None:
+                    continue
+                if plan is None or found.makespan < plan.makespan - 1e-9:
+                    plan, chosen = found, targets
+                break
+            # A small team tries its other assignments too, for a shorter makespan, until one reaches the least
+            # any assignment can have (the bottleneck's periods alone); a large one keeps its first plan.
+            least = _least_makespan(paths, cfg) if least is None else least     # of the bottleneck assignment
+            if plan is not None and (len(starts) > SMALL_TEAM or plan.makespan <= least + 1e-9):
                 break
         if plan is not None:
             break
     if plan is None:
         raise first_error
+    targets = chosen
     elapsed = time.perf_counter() - t0
     report = validate(plan, scenario.world.work_area, features=scenario.world.features if features is None
                       else features)
     return PlanResult(plan, targets, elapsed, report)
+
+
+def _least_makespan(paths: dict, cfg: PlannerConfig) -> float:
+    """The makespan no plan of these paths can beat: the slowest path's periods alone."""
+    return cfg.period * max((path_periods(p, cfg.max_advance) for p in paths.values()), default=0)
 
 
 def plan_document(result: PlanResult, dt: float = 0.1) -> dict:

@@ -120,6 +120,7 @@ class _Team:
         self.options = {i: by_completion(o, cfg.max_advance, cfg.track_width)
                         for i, o in (options or {i: [p] for i, p in paths.items()}).items()}
         self.chosen: dict = {}
+        self.chosen_index: dict = {}
         self.nb = {i: set() for i in paths}
         for a, b in pairs:
             self.nb[a].add(b)
@@ -197,10 +198,13 @@ class _Team:
         """Periods until every planned barrel has arrived."""
         return max((m.end for m in self.planned.values()), default=0)
 
-    def plan_one(self, k: int, blame: dict, not_before: int = 0) -> Motion | None:
-        """The earliest arrival of barrel k over its path options (chosen by completion time, not by rule)."""
+    def plan_one(self, k: int, blame: dict, not_before: int = 0, banned=()) -> Motion | None:
+        """The earliest arrival of barrel k over its path options but the `banned` ones (chosen by completion time,
+        not by rule)."""
         best = None
-        for path in self.options[k]:                    # sorted by the periods each takes alone: a lower bound
+        for n, path in enumerate(self.options[k]):      # sorted by the periods each takes alone: a lower bound
+            if n in banned:
+                continue
             if best is not None and path_periods(path, self.cfg.max_advance) >= best[0].end:
                 break
             m = self._plan_path(k, path, blame, not_before)
@@ -209,6 +213,7 @@ class _Team:
         if best is None:
             return None
         self.chosen[k] = best[1]
+        self.chosen_index[k] = self.options[k].index(best[1])
         return best[0]
 
     def _plan_path(self, k: int, path, blame: dict, not_before: int = 0) -> Motion | None:
@@ -287,6 +292,10 @@ class _Team:
         return Motion(xy, moving, segs, len(segs))
 
 
+def _state(not_before: dict, banned: dict) -> tuple:
+    return tuple(sorted(not_before.items())), tuple(sorted((i, tuple(sorted(b))) for i, b in banned.items()))
+
+
 def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: float,
                   max_orders: int, options: dict | None = None) -> OrderResult:
     """Plan the barrels one after another in the conflict order; on a failure move the failed barrel ahead of the
@@ -303,9 +312,10 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
     keep_prefix = 0
     delays: dict = {}                  # id -> times its arrival was put off
     not_before: dict = {}              # id -> earliest period end it may arrive at
+    banned: dict = {}                  # id -> indices of its path options it may no longer take
     while tried < max_orders and time.perf_counter() - t0 < budget_s:
         tried += 1
-        seen.add((tuple(order), tuple(sorted(not_before.items()))))
+        seen.add((tuple(order), _state(not_before, banned)))
         for j in list(team.planned):
             if j not in order[:keep_prefix]:
                 del team.planned[j]
@@ -319,7 +329,7 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         for pos in range(keep_prefix, len(order)):
             k = order[pos]
             blame: dict = {}
-            m = team.plan_one(k, blame, not_before.get(k, 0))
+            m = team.plan_one(k, blame, not_before.get(k, 0), banned.get(k, ()))
             if m is None:
                 failed, blockers = k, {j for j in blame if j in team.planned or j in team.nb[k]}
                 break
@@ -327,7 +337,6 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         if failed is None:
             plans = {i: BarrelPlan(team.chosen[i], team.planned[i].segments, cfg.period, cfg.time_law) for i in ids}
             return OrderResult(plans, order, pairs, tried, None, set())
-        key = tuple(sorted(not_before.items()))
         pos = order.index(failed)
         earlier = [order.index(j) for j in blockers if order.index(j) < pos]
         later = [order.index(j) for j in blockers if order.index(j) > pos]
@@ -339,6 +348,7 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
             not_before[j] = team.planned[j].end + 1
             keep_prefix = min(earlier)
             continue
+        key = _state(not_before, banned)
         # then a priority swap: the failed barrel goes just before the first barrel that blocked it
         new = None
         for target in sorted(earlier):
@@ -356,6 +366,14 @@ def plan_in_order(ids: list, paths: dict, cfg: PlannerConfig, static, budget_s: 
         if new is None and (tuple([failed] + [x for x in order if x != failed]), key) not in seen:
             new, keep_prefix = [failed] + [x for x in order if x != failed], 0       # it goes first of all
         if new is None:
-            break
+            # last, the earliest blocker that has another way takes it (its way may cross the failed barrel's view or
+            # way wherever it waits): a large-neighbourhood move over that pair's paths
+            switch = next((order[e] for e in sorted(earlier)
+                           if len(banned.get(order[e], ())) + 1 < len(team.options[order[e]])), None)
+            if switch is None:
+                break
+            banned.setdefault(switch, set()).add(team.chosen_index[switch])
+            keep_prefix = order.index(switch)
+            continue
         order = new
     return OrderResult(None, order, pairs, tried, failed, blockers)
