@@ -22,6 +22,7 @@ RANDOM_SEEDS = (1, 2)
 EXHAUSTIVE_BUDGET_S = 60.0            # the exhaustive search stops here (and up to N = 10 only: 2^k)
 EXHAUSTIVE_MAX_N = 10
 CONE_MACHINE_S = 10.0                 # s per device: a serial cone machine (UK ACLM)
+PACKED_SPACING = 0.9     # m: device spacing of a closure that does not fit one laser's view at 1.0 m
 GOALS = "5: plan <= 0.05 s, makespan <= exhaustive; 20: <= 0.5 s; 100: <= 5 s; makespan <= 1.6 x LB (N <= 20), " \
         "<= 2.0 x (N = 100); 100: >= 5 x faster than serial"
 
@@ -33,7 +34,11 @@ def scenes(sizes=SIZES, seeds=RANDOM_SEEDS):
         try:
             yield f"closure-{n}", n, scenario_of(closure_scene(n))
         except ValueError as exc:
-            yield f"closure-{n}", n, str(exc)
+            # packed as tightly as the planner's separation allows (0.8 m + its 0.1 m margin), if that fits the view
+            try:
+                yield f"closure-{n}-{PACKED_SPACING}m", n, scenario_of(closure_scene(n, spacing=PACKED_SPACING))
+            except ValueError:
+                yield f"closure-{n}", n, str(exc)
         for seed in seeds:
             yield f"random-{n}-s{seed}", n, scenario_of(random_scene(n, seed))
 
