@@ -40,7 +40,7 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     executor.add_node(node)
     rel = qos_profile("reliable")
     client = node.create_client(InjectFault, topics.SIM_FAULT_SERVICE)
-    bad = node.create_publisher(WheelCommand, topics.barrel_topic(2, "wheel_cmd"), qos_profile("motor"))
+    bad = node.create_publisher(WheelCommand, topics.barrel_topic(2, "wheel_cmd"), rel)
     radio2 = node.create_publisher(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(2, "command"), rel)
     acked = {}
     node.create_subscription(BarrelStatus, topics.barrel_topic(2, "status"),

@@ -73,7 +73,7 @@ class BarrelPorts:
         rel = qos_profile("reliable")
         self.status_pub = node.create_publisher(BarrelStatus, topics.barrel_topic(i, "status"), rel)
         self.odom_pub = node.create_publisher(Odometry, topics.barrel_topic(i, "odom"), rel)
-        self.wheel_pub = node.create_publisher(WheelCommand, topics.barrel_topic(i, "wheel_cmd"), qos_profile("motor"))
+        self.wheel_pub = node.create_publisher(WheelCommand, topics.barrel_topic(i, "wheel_cmd"), rel)
         node.create_subscription(BarrelCommand, topics.barrel_topic(i, "command"), self._on_command, rel)
         node.create_subscription(WheelState, topics.barrel_topic(i, "wheel_state"), self._on_wheels, rel)
 

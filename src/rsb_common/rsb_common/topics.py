@@ -16,9 +16,6 @@ QOS = {
     "events": {"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 100},
     # The RF heartbeat: only the newest one matters, a lost one is simply late.
     "heartbeat": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 1},
-    # Motor commands: the newest one also reaches a motor driver (the simulator) whose reader matches after it was
-    # sent; a lock-step simulator would otherwise wait for an answer that is already gone.
-    "motor": {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1},
     # Latched state: the newest value reaches late joiners too (the plan, the deployment's phase).
     "latched": {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1},
 }
@@ -123,7 +120,7 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
                       "10 Hz dead-reckoned pose in the barrel's odom frame (REP-105: continuous, never reset; "
                       "the map-frame pose is in BarrelStatus)", "reliable", 10.0),
             TopicSpec(barrel_topic(i, "wheel_cmd"), "rsb_msgs/msg/WheelCommand", f"barrel_{i}", "sim_node",
-                      "20 Hz (control cycle 0.05 s)", "motor", 20.0),
+                      "20 Hz (control cycle 0.05 s)", "reliable", 20.0),
             TopicSpec(barrel_topic(i, "wheel_state"), "rsb_msgs/msg/WheelState", "sim_node", f"barrel_{i}",
                       "50 Hz sim time", "reliable", 50.0),
             TopicSpec(sim_ground_truth_topic(i), "nav_msgs/msg/Odometry", "sim_node", "analysis, recorder",

@@ -119,12 +119,12 @@ class SimNode(Node):
         self.scan_pub = self.create_publisher(LaserScan, topics.SCAN, qos_profile("sensor"))
         self.gt_pub = self.create_publisher(PoseArray, topics.GROUND_TRUTH, rel)
         self.marker_pub = self.create_publisher(MarkerArray, topics.MARKERS, rel)
-        self.wheel_pubs, self.gt_odom_pubs = [], []
+        self.wheel_pubs, self.gt_odom_pubs, self.wheel_subs = [], [], []
         for k, i in enumerate(self.ids):
             self.wheel_pubs.append(self.create_publisher(WheelState, topics.barrel_topic(i, "wheel_state"), rel))
             self.gt_odom_pubs.append(self.create_publisher(Odometry, topics.sim_ground_truth_topic(i), rel))
-            self.create_subscription(WheelCommand, topics.barrel_topic(i, "wheel_cmd"),
-                                     lambda m, k=k, i=i: self._on_wheel_cmd(k, i, m), qos_profile("motor", depth=10))
+            self.wheel_subs.append(self.create_subscription(WheelCommand, topics.barrel_topic(i, "wheel_cmd"),
+                                                            lambda m, k=k, i=i: self._on_wheel_cmd(k, i, m), rel))
         self.event_pub = self.create_publisher(SimEvent, topics.SIM_EVENTS, qos_profile("events"))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, rel)
         self.cmd_pubs = {}
@@ -192,6 +192,8 @@ class SimNode(Node):
         """Sim time starts once every publisher has a matched subscriber (or after 10 s of waiting)."""
         unmatched = [p.topic_name for p in self.publishers if p.get_subscription_count() < 1
                      and p.topic_name not in ("/rosout", "/parameter_events")]
+        # and every barrel's WheelCommand publisher has matched this node's reader (its answers must arrive)
+        unmatched += [s.topic_name for s in self.wheel_subs if s.get_publisher_count() < 1]
         if unmatched and time.monotonic() - self._start_requested < 10.0:
             return False
         if unmatched:
