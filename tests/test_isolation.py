@@ -56,10 +56,14 @@ def test_concurrent_runs_are_isolated(tmp_path, ros_domain):
     # No message crossed over: each bag has one monotonic clock and one heartbeat sequence.
     for bag in (bag_a, bag_b):
         clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, _, m in bag_messages(bag, topics.CLOCK)]
-        steps = [b - a for a, b in zip(clocks, clocks[1:], strict=False)]
-        assert steps and all(d == pytest.approx(0.01, abs=1e-6) for d in steps), bag    # one clock, every 10 ms
+        # the start-up handshake repeats the end of the first control period (0.05 s) until every barrel answered
+        # it (docs/simulator.md); after that one clock, every 10 ms
+        repeated = [b for a, b in zip(clocks, clocks[1:], strict=False) if b == a]
+        assert all(c == pytest.approx(0.05, abs=1e-9) for c in repeated), (bag, repeated[:5])
+        steps = [b - a for a, b in zip(clocks, clocks[1:], strict=False) if b != a]
+        assert steps and all(d == pytest.approx(0.01, abs=1e-6) for d in steps), bag
         # 100 Hz up to the 6-s duration (the sim may tick on while the supervisor stops it)
-        assert abs(sum(c <= 6.0 + 1e-6 for c in clocks) - 600) <= 1, (bag, clocks[:3])
+        assert abs(len({round(c, 6) for c in clocks if c <= 6.0 + 1e-6}) - 600) <= 1, (bag, clocks[:3])
         beats = [m.counter for _, _, m in bag_messages(bag, topics.HEARTBEAT)]
         assert beats == list(range(beats[0], beats[0] + len(beats))), bag
     assert any(bag_a.glob("*.db3")) and any(bag_b.glob("*.mcap"))

@@ -21,6 +21,7 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     barrel 1 displaced onto barrel 2 gives a contact event; an out-of-range wheel command is counted."""
     import rclpy
     import rclpy.executors
+    from diagnostic_msgs.msg import DiagnosticArray
 
     from rsb_common.integrity import seal_command
     from rsb_common.ros_adapter import qos_profile
@@ -45,6 +46,10 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     acked = {}
     node.create_subscription(BarrelStatus, topics.barrel_topic(2, "status"),
                              lambda m: acked.__setitem__(m.barrel_id, m.last_accepted_seq), rel)
+    sim_diag = {}                                                  # the sim's newest /diagnostics values, live
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                             lambda d: sim_diag.update({kv.key: kv.value for st in d.status if st.name == "sim"
+                                                        for kv in st.values}), qos_profile("reliable", depth=100))
     sc_pose2 = (5.2, -3.8)                                        # barrel 2 in default.yaml
 
     def send(seq):
@@ -83,7 +88,11 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
         # sim_node and the recorder: the recorder alone must not count as the sim having matched this writer
         assert spin_until(lambda: bad.get_subscription_count() >= 2, 20)
         bad.publish(WheelCommand(barrel_id=2, left=100, right=-7))
-        spin_until(lambda: False, 1.0)
+        # the sim's own counts, read live (the recorder may fall behind a lock-step run at several times real time
+        # and lose its last diagnostics): wait until they show the two dropped commands and the clipped one
+        assert spin_until(lambda: int(sim_diag.get("barrel_2.clipped_commands", 0)) >= 1
+                          and "dropped 2" in sim_diag.get("barrel_2.radio", ""), 20), sim_diag
+        final = dict(sim_diag)
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
@@ -97,14 +106,11 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     diags = [kv for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status if st.name == "sim"
              for kv in st.values]
     # The radio model's own count: seq 1 (as often as it was sent before its acknowledgement) was delivered,
-    # seq 2 and 3 reached the radio and were dropped. (Not judged from the bag: the recorder's volatile reader
-    # may match this probe's late-created writer after it has published.)
-    radio = [kv.value for kv in diags if kv.key == "barrel_2.radio"]
+    # seq 2 and 3 reached the radio and were dropped.
     sent, dropped, delivered = (int(w) for w in re.fullmatch(r"sent (\d+), dropped (\d+), delivered (\d+)",
-                                                                  radio[-1]).groups())
-    assert dropped == 2 and delivered >= 1 and sent == delivered + dropped, radio[-1]
-    clipped = max(int(kv.value) for kv in diags if kv.key == "barrel_2.clipped_commands")
-    assert clipped == 1
+                                                                  final["barrel_2.radio"]).groups())
+    assert dropped == 2 and delivered >= 1 and sent == delivered + dropped, final["barrel_2.radio"]
+    assert int(final["barrel_2.clipped_commands"]) == 1
     rtf = [float(kv.value) for kv in diags if kv.key == "real_time_factor_achieved" and kv.value != "-"]
     assert rtf and rtf[-1] > 1.0, rtf                         # lock-step runs faster than real time here
     assert sys.platform.startswith("linux")
