@@ -14,7 +14,7 @@ from scipy.optimize import linear_sum_assignment
 from rsb_common.scenario import Scenario
 
 from . import formation
-from .coordination_space import Infeasible, Plan, PlannerConfig, plan_velocities
+from .coordination_space import Infeasible, Plan, PlannerConfig, executable_bound, plan_velocities
 from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods, plan_global_path
 from .plan_validation import validate
 
@@ -155,7 +155,7 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
                 break
             # A small team tries its other assignments too, for a shorter makespan, until one reaches the least
             # any assignment can have (the bottleneck's periods alone); a large one keeps its first plan.
-            least = _least_makespan(paths, cfg) if least is None else least     # of the bottleneck assignment
+            least = executable_bound(paths, cfg) if least is None else least     # of the bottleneck assignment
             if plan is not None and (len(starts) > SMALL_TEAM or plan.makespan <= least + 1e-9):
                 break
         if plan is not None:
@@ -167,11 +167,6 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     report = validate(plan, scenario.world.work_area, features=scenario.world.features if features is None
                       else features)
     return PlanResult(plan, targets, elapsed, report)
-
-
-def _least_makespan(paths: dict, cfg: PlannerConfig) -> float:
-    """The makespan no plan of these paths can beat: the slowest path's periods alone."""
-    return cfg.period * max((path_periods(p, cfg.max_advance) for p in paths.values()), default=0)
 
 
 def plan_document(result: PlanResult, dt: float = 0.1) -> dict:

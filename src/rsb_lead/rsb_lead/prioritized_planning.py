@@ -11,8 +11,9 @@ prioritized planning (Erdmann & Lozano-Perez 1987; Silver 2005), in coordination
    later ones standing at their starts: a search over (period, progress s) that may wait anywhere it is
    safe to wait, keeping the farthest states of each period (a beam of `beam_width`); it ends when k has
    arrived and may stand there until every barrel before it has finished;
-3. repair: when barrel k finds no motion, the barrels that blocked it are recorded, and k moves ahead
-   of the first of them in the order (priority swap), then planning restarts from there.
+3. repair: when barrel k finds no motion, the barrels that blocked it are recorded; the first of them
+   arrives later, or k moves ahead of it in the order (priority swap), or, last, it takes another of its
+   path options; then planning restarts from there.
 Only interacting pairs (coordination_space.interacting_pairs: a k-d tree and a bearing sweep) are ever
 checked, so one barrel costs about periods x beam x candidates x its neighbours.
 """
@@ -119,8 +120,8 @@ class _Team:
         self.paths, self.cfg, self.static = paths, cfg, static
         self.options = {i: by_completion(o, cfg.max_advance, cfg.track_width)
                         for i, o in (options or {i: [p] for i, p in paths.items()}).items()}
-        self.chosen: dict = {}
-        self.chosen_index: dict = {}
+        self.chosen: dict = {}          # id -> the path option its motion follows
+        self.chosen_index: dict = {}    # id -> that option's index in self.options[id]
         self.nb = {i: set() for i in paths}
         for a, b in pairs:
             self.nb[a].add(b)
@@ -209,11 +210,10 @@ class _Team:
                 break
             m = self._plan_path(k, path, blame, not_before)
             if m is not None and (best is None or m.end < best[0].end):
-                best = (m, path)
+                best = (m, path, n)
         if best is None:
             return None
-        self.chosen[k] = best[1]
-        self.chosen_index[k] = self.options[k].index(best[1])
+        self.chosen[k], self.chosen_index[k] = best[1], best[2]
         return best[0]
 
     def _plan_path(self, k: int, path, blame: dict, not_before: int = 0) -> Motion | None:
