@@ -118,19 +118,16 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     if cfg.mode == "prioritized" and len(starts) <= EXHAUSTIVE_FALLBACK_N:
         passes.append(replace(cfg, mode="exhaustive"))
     plan, least = None, None
+    # the assignments and each one's path options, built once for both passes
+    assignments = list(target_assignments(scenario, cfg, starts))
+    built: dict = {}
     for mode_cfg in passes:
-        for targets in target_assignments(scenario, cfg, starts):
+        for n, targets in enumerate(assignments):
             if len(targets) > len(starts):
                 raise ValueError(f"{len(targets)} targets but {len(starts)} barrels")
-            paths, options = {}, {}
-            for i in sorted(starts):
-                target = targets.get(i, starts[i][:2])             # a barrel without a target stays
-                opts = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
-                if not opts:                                       # the refusal names the barrel and the target
-                    fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance,
-                                 track_width=cfg.track_width)
-                options[i] = by_completion(opts, cfg.max_advance, cfg.track_width)
-                paths[i] = options[i][0]
+            if n not in built:
+                built[n] = _path_options(scenario, cfg, starts, targets)
+            paths, options = built[n]
             # The exhaustive search has one path per barrel: the fastest alone, then the thesis's own parabola
             # where that differs. The prioritized mode chooses among the options itself.
             path_sets = [paths]
@@ -167,6 +164,19 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     report = validate(plan, scenario.world.work_area, features=scenario.world.features if features is None
                       else features)
     return PlanResult(plan, targets, elapsed, report)
+
+
+def _path_options(scenario: Scenario, cfg: PlannerConfig, starts: dict, targets: dict):
+    """(id -> fastest path alone, id -> every path option by completion) for one assignment."""
+    paths, options = {}, {}
+    for i in sorted(starts):
+        target = targets.get(i, starts[i][:2])             # a barrel without a target stays
+        opts = path_options(i, starts[i], target, scenario.world.work_area, track_width=cfg.track_width)
+        if not opts:                                       # the refusal names the barrel and the target
+            fastest_path(i, starts[i], target, scenario.world.work_area, cfg.max_advance, track_width=cfg.track_width)
+        options[i] = by_completion(opts, cfg.max_advance, cfg.track_width)
+        paths[i] = options[i][0]
+    return paths, options
 
 
 def plan_document(result: PlanResult, dt: float = 0.1) -> dict:
