@@ -6,6 +6,7 @@ import time
 import pytest
 
 from rsb_common import topics
+from rsbtools import rosenv
 
 from runhelpers import bag_messages, start_run, wait_for_json
 
@@ -67,3 +68,64 @@ def test_concurrent_runs_are_isolated(tmp_path, ros_domain):
         beats = [m.counter for _, _, m in bag_messages(bag, topics.HEARTBEAT)]
         assert beats == list(range(beats[0], beats[0] + len(beats))), bag
     assert any(bag_a.glob("*.db3")) and any(bag_b.glob("*.mcap"))
+
+
+def _adjacent_leases():
+    """Two leased domains d and d + 1 (the pair whose port blocks touch)."""
+    for d in rosenv.DOMAIN_RANGE[:-1]:
+        try:
+            low = rosenv.DomainLease(d)
+        except rosenv.EnvError:
+            continue
+        try:
+            return low, rosenv.DomainLease(d + 1)
+        except rosenv.EnvError:
+            low.release()
+    pytest.skip("no two adjacent free ROS_DOMAIN_IDs")
+
+
+def test_adjacent_domains_do_not_discover_each_other(ros_domain):
+    """Fast DDS announces to the initial peer's participant ports 7410 + 250 d + 2 p for p below
+    maxInitialPeersRange; at p >= 120 those are domain d + 1's ports, and a participant there would answer
+    (the DDS participant data carries no domain check). The profile keeps the range inside the domain."""
+    import rclpy
+    from std_msgs.msg import String
+
+    low, high = _adjacent_leases()
+    contexts, nodes = [], []
+    try:
+        def node_in(domain, name):
+            ctx = rclpy.Context()
+            rclpy.init(context=ctx, domain_id=domain)
+            contexts.append(ctx)
+            nodes.append(rclpy.create_node(name, context=ctx))
+            return nodes[-1]
+
+        node_in(low.domain_id, "low_talker").create_publisher(String, "/only_in_low", 1)
+        node_in(high.domain_id, "high_talker").create_publisher(String, "/only_in_high", 1)
+        probes = {d: node_in(d, f"probe_{d}") for d in (low.domain_id, high.domain_id)}
+        # the probes' own announcements are what a neighbour domain would answer; once each probe has
+        # discovered its own domain's talker (a round trip of the same announcements), it has heard any answer
+        seen = {}
+        for d, own in ((low.domain_id, "/only_in_low"), (high.domain_id, "/only_in_high")):
+            seen[d] = _names_once(probes[d], own)
+            assert own in seen[d], f"domain {d}: its own talker was never discovered"
+        assert "/only_in_high" not in seen[low.domain_id], seen[low.domain_id]
+        assert "/only_in_low" not in seen[high.domain_id], seen[high.domain_id]
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        for ctx in contexts:
+            rclpy.try_shutdown(context=ctx)
+        low.release()
+        high.release()
+
+
+def _names_once(node, want, timeout=20.0):
+    """Topic names seen by `node` once `want` has appeared, (its own discovery round trip)."""
+    deadline = time.monotonic() + timeout
+    names = set()
+    while time.monotonic() < deadline and want not in names:
+        names = {n for n, _ in node.get_topic_names_and_types()}
+        time.sleep(0.1)             # polling the graph cache; discovery has no event in rclpy
+    return names

@@ -23,9 +23,14 @@
           <address>127.0.0.1</address>
         </interfaceWhiteList>
         <!-- Discovery is by unicast to the initial peer 127.0.0.1: announce to this many
-             participant ports of the domain, so graphs of up to ~200 processes discover
-             each other (the default of 4 is far too low for sim + lead + N barrels). -->
-        <maxInitialPeersRange>200</maxInitialPeersRange>
+             participant ports of the domain (the default of 4 is far too low for sim + lead +
+             N barrels). Participant p of domain d listens on 7410 + 250 d + 2 p, so p < 120 keeps
+             every announcement below the next domain's first port (7650 + 250 d). A larger range
+             reaches domain d + 1's participants, which answer: two runs on adjacent domain ids
+             then see each other's graph (tests/test_isolation.py). Up to 120 participants per
+             domain discover one another this way; one beyond that is still found by the first
+             120 from its own announcements. -->
+        <maxInitialPeersRange>120</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>
 
