@@ -2,7 +2,7 @@
 
 A closure scene is the field test's road (REP-103 map frame, x along the road, y to the left): curb
 at y = -5 m, the closed right lane from y = -3 to 0, the open lane from 0 to 3. The barrels are staged
-on the shoulder (one row 1.1 m apart along the road, two rows 0.9 m apart above 20 barrels), as a crew drops them, and
+on the shoulder (one row 1.1 m apart along the road, two rows 0.95 m apart above 20 barrels), as a crew drops them, and
 the goal is the MUTCD merging taper with its tangent (rsb_lead.formation), scaled so that the device
 spacing is `spacing` m. The lead's laser stands across the road at the median, in the middle of the
 formation, looking back across it. A random scene puts starts and targets at seeded random places in
@@ -24,7 +24,10 @@ from rsb_common.scenario import LaneClosure, RobotParams, load_scenario_dict
 from rsb_lead import formation
 
 CURB_Y, EDGE_Y, FAR_Y, MEDIAN_Y = -5.0, -3.0, 0.0, 3.0     # m, the field test's road
-STAGING_DX, STAGING_ROWS_Y = 1.1, (-4.3, -3.4)               # m: along the road; the rows on the shoulder
+STAGING_DX = 1.1                                             # m, along the road in a row
+# the rows on the shoulder: the one by the lane 0.4 m inside the edge line, the other more than the planner's
+# separation (safety distance + its 0.1 m margin) behind it, so a barrel may turn in place beside its neighbour
+STAGING_ROWS_Y = (EDGE_Y - 0.4 - (RobotParams.safety_distance + 0.15), EDGE_Y - 0.4)
 ONE_ROW_MAX = 20              # barrels staged in one row; more in two (the row by the lane leaves first)
 BEAMS_NEEDED = 3 + 2          # beams a moving barrel must cover: the lead's min_beams, +1 planner margin, +1 quantization
 

@@ -84,6 +84,14 @@ class PlannerConfig:
 
 # -- the laser's view --------------------------------------------------------------------------
 
+SEPARATION_SLACK = 1e-6   # m: centres exactly the separation apart keep it (a layout's rounding must not decide)
+
+
+def separation(cfg: PlannerConfig) -> float:
+    """The centre distance the planner keeps (thesis 3.4.3's safety distance + its margin), less the rounding slack."""
+    return cfg.safety_distance + cfg.separation_margin - SEPARATION_SLACK
+
+
 def beam_span(cfg: PlannerConfig, xy, radius: float | None = None):
     """(first, last beam index hit, range) of a barrel (radius, default the barrels') at xy (..., 2); first > last
     when none is hit."""
@@ -371,7 +379,7 @@ def _simulate(ids: list, paths: dict, cfg: PlannerConfig, prio: list, static=Non
     frac = time_law.fraction(cfg.time_law, np.arange(1, cfg.samples + 1) / cfg.samples)   # (Q,)
     need = cfg.min_beams + cfg.beam_margin
     wide = cfg.radius + cfg.occlusion_margin
-    apart = cfg.safety_distance + cfg.separation_margin
+    apart = separation(cfg)
     steps = np.linspace(1.0, 0.0, 21)                                   # candidate advances, largest first
     s_now = {i: 0.0 for i in order}
     turned = {i: paths[i].turn == 0.0 for i in order}

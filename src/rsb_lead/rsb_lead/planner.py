@@ -14,7 +14,15 @@ from scipy.optimize import linear_sum_assignment
 from rsb_common.scenario import Scenario
 
 from . import formation
-from .coordination_space import Infeasible, Plan, PlannerConfig, executable_bound, plan_velocities
+from .coordination_space import (
+    Infeasible,
+    Plan,
+    PlannerConfig,
+    beam_span,
+    executable_bound,
+    plan_velocities,
+    separation,
+)
 from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods, plan_global_path
 from .plan_validation import validate
 
@@ -78,9 +86,15 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
     first = formation.bottleneck_assignment(cost, tie_cost=np.where(np.isfinite(cost), gaps, np.inf))
     bottleneck = float(cost[first, np.arange(len(points))].max())
     yield {ids[first[b]]: tuple(points[b]) for b in range(len(points))}
+    seen = {tuple(first)}
+    # A large team next tries the assignment that follows the line-of-sight order (the matchings below differ from
+    # the first by a few barrels; in a long formation, seen at a grazing angle, the order decides).
+    sight = line_of_sight_assignment(ends, np.asarray(points, float), cost, cfg) if len(ids) > SMALL_TEAM else None
+    if sight is not None and tuple(sight) not in seen:
+        seen.add(tuple(sight))
+        yield {ids[sight[b]]: tuple(points[b]) for b in range(len(points))}
     # The isolated bottleneck is not the team's makespan: a crossing it needs may cost more in coordination than
     # a period. Next, the shortest matchings that allow one, then two periods more per barrel.
-    seen = {tuple(first)}
     for extra in range(1, limit):
         allowed = np.where(cost <= bottleneck + extra * cfg.period + 1e-9, gaps, np.inf)
         rows, cols = linear_sum_assignment(allowed.T)
@@ -100,6 +114,85 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
             others.append((max(c), sum(c), perm))
     for _, _, perm in sorted(others)[:small_limit]:
         yield {ids[perm[b]]: tuple(points[b]) for b in range(len(points))}
+
+
+WAY_SAMPLES = 12       # points along each straight way the line-of-sight assignment checks
+
+
+def line_of_sight_assignment(starts: np.ndarray, points: np.ndarray, cost: np.ndarray, cfg: PlannerConfig):
+    """An assignment aware of the order (thesis 3.4.3-3.4.4): targets filled farthest from the laser first, each by
+    the free barrel whose straight way the fewest barrels still standing at their starts, or already placed, hide or
+    stand in; ties by its time alone. Returns assignment[target] = barrel row, or None if a target has no barrel."""
+    n, m = len(starts), len(points)
+    need = cfg.min_beams + cfg.beam_margin
+    f = np.linspace(0.0, 1.0, WAY_SAMPLES)
+    way = starts[:, None, None, :] * (1 - f)[:, None] + points[None, :, None, :] * f[:, None]    # (n, m, K, 2)
+    lo, hi, rng = beam_span(cfg, way)
+    occluders = np.vstack([starts, points])                                                   # (n + m, 2)
+    olo, ohi, orng = beam_span(cfg, occluders, cfg.radius + cfg.occlusion_margin)
+    # hides[a, b, o]: occluder o alone leaves some point of way a -> b fewer than `need` beams
+    over = (np.minimum(hi[..., None], ohi) - np.maximum(lo[..., None], olo) + 1).clip(min=0)
+    over = np.where(orng < rng[..., None], over, 0)
+    hides = ((hi - lo + 1)[..., None] - over < need).any(axis=2)                              # (n, m, n + m)
+    # or stands in it: closer than the separation to a point past the way's start
+    near = np.linalg.norm(way[:, :, 1:, None, :] - occluders, axis=-1) < separation(cfg)
+    hides |= near.any(axis=2)
+    rows = np.arange(n)
+    hides[rows, :, rows] = False                                                                # not by itself
+    lx, ly, _ = cfg.laser_pose
+    fill = np.argsort(-np.hypot(points[:, 0] - lx, points[:, 1] - ly), kind="stable")     # the order of arrival
+    standing = np.ones(n, bool)
+    placed = np.zeros(m, bool)
+    assignment = np.full(m, -1)
+    for b in fill:
+        free = np.flatnonzero(standing & np.isfinite(cost[:, b]))
+        if not len(free):
+            return None
+        blocked = hides[free, b][:, np.concatenate([standing, placed])].sum(axis=1)
+        a = free[np.lexsort((cost[free, b], blocked))[0]]
+        assignment[b] = a
+        standing[a] = False
+        placed[b] = True
+    return _swap_improve(assignment, hides, cost, fill)
+
+
+def _swap_improve(assignment: np.ndarray, hides: np.ndarray, cost: np.ndarray, fill: np.ndarray,
+                  sweeps: int = 4) -> np.ndarray:
+    """Local search over the greedy's assignment: swap two targets' barrels while that lowers the count of ways
+    hidden or crossed by barrels standing or placed at the time (the fill order kept), without a slower bottleneck."""
+    n, m = hides.shape[0], hides.shape[1]
+    pos = np.empty(m, int)
+    pos[fill] = np.arange(m)
+    placed_before = pos[None, :] < pos[:, None]                      # (m, m): b' is placed when b is filled
+    cols = np.arange(m)
+
+    def rows_blocked(asg):
+        leave = np.full(n, np.inf)                                   # a barrel without a target never leaves
+        leave[asg] = pos
+        h = hides[asg, cols]                                         # (m, n + m)
+        return (h[:, :n] & (leave[None, :] > pos[:, None])).sum(axis=1) + (h[:, n:] & placed_before).sum(axis=1)
+
+    asg = assignment.copy()
+    per = rows_blocked(asg)
+    worst = float(cost[asg, cols].max())
+    for _ in range(sweeps):
+        improved = False
+        for b in fill:
+            if per[b] == 0:
+                continue
+            for c in cols:
+                if c == b or max(cost[asg[c], b], cost[asg[b], c]) > worst:
+                    continue
+                trial = asg.copy()
+                trial[b], trial[c] = asg[c], asg[b]
+                rows = rows_blocked(trial)
+                if rows.sum() < per.sum():
+                    asg, per, improved = trial, rows, True
+                    if per[b] == 0:
+                        break
+        if not improved:
+            break
+    return asg
 
 
 def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: dict | None = None,

@@ -33,6 +33,7 @@ from .coordination_space import (
     beam_span,
     interacting_pairs,
     interval_visible_beams,
+    separation,
     visible_beams_behind,
 )
 from .global_paths import by_completion, path_periods
@@ -64,7 +65,7 @@ class OrderResult:
 def _precedence(pairs: list, paths: dict, cfg: PlannerConfig) -> dict:
     """(a, b) -> votes that a should move before b: a's start lies in b's way (closer than the separation to b's
     path, or hiding part of it from the laser), or b's target lies in a's way."""
-    apart = cfg.safety_distance + cfg.separation_margin
+    apart = separation(cfg)
     wide = cfg.radius + cfg.occlusion_margin
     need = cfg.min_beams + cfg.beam_margin
     way = {i: paths[i].points(_grid(paths[i], 0.1)) for i in paths}
@@ -130,10 +131,14 @@ class _Team:
         self.planned: dict = {}
         self.frac = time_law.fraction(cfg.time_law, np.arange(1, cfg.samples + 1) / cfg.samples)
         self.T = cfg.max_periods
-        self.apart = cfg.safety_distance + cfg.separation_margin
+        self.apart = separation(cfg)
         self.wide = cfg.radius + cfg.occlusion_margin
         self.need = cfg.min_beams + cfg.beam_margin
         self._span_cache: dict = {}
+        self._mask_cache: dict = {}     # (k, j, t) -> j's visible-beam mask behind the others, while k is planned
+        self._block_cache: dict = {}    # (k, t) -> the beams k's occluders block, by how many of them are nearer
+        self._static_from = 0           # while k is planned: the period from which every other barrel stands still
+        self.nbeams = int(round(np.pi / cfg.laser_resolution)) + 1      # beam_span's beam indices
 
     def at(self, j: int, t: int) -> np.ndarray:
         """Barrel j's positions (Q, 2) in period t: planned, or standing at its start."""
@@ -161,21 +166,27 @@ class _Team:
         ok = np.ones(len(xy), bool)
         nb = sorted(self.nb[k])
         occ = [self.at(j, t) for j in nb]
-        for j, o in zip(nb, occ, strict=True):
-            bad = (np.linalg.norm(xy - o[None], axis=-1) < self.apart).any(axis=1)
+        if occ:
+            gaps = np.linalg.norm(xy[None] - np.stack(occ)[:, None], axis=-1)           # (J, C, Q)
+            bad = (gaps < self.apart).any(axis=2)                                         # (J, C)
             if blame is not None and bad.any():
-                blame[j] = blame.get(j, 0) + int(bad.sum())
-            ok &= ~bad
+                for j, n in zip(nb, bad.sum(axis=1), strict=True):
+                    if n:
+                        blame[j] = blame.get(j, 0) + int(n)
+            ok &= ~bad.any(axis=0)
         mine = beam_span(self.cfg, xy)
         if occ and moving.any():
             occ_spans = [self.spans(j, t) for j in nb]
-            seen = visible_beams_behind(mine, occ_spans) >= self.need
+            seen = self._visible_behind(k, t, nb, occ_spans, mine) >= self.need
             hidden = moving & ~seen.all(axis=1)
             if blame is not None and hidden.any():
-                part = tuple(a[hidden] for a in mine)
-                for j, sp in zip(nb, occ_spans, strict=True):
-                    if (visible_beams_behind(part, [sp]) < self.need).any():
-                        blame[j] = blame.get(j, 0) + 1
+                lo, hi, rng = (a[hidden] for a in mine)                                   # (C', Q)
+                olo, ohi, orng = (np.stack([np.broadcast_to(sp[n], lo.shape[1:]) for sp in occ_spans])[:, None]
+                                  for n in range(3))                                      # (J, 1, Q)
+                over = np.where(orng < rng, (np.minimum(hi, ohi) - np.maximum(lo, olo) + 1).clip(min=0), 0)
+                alone = (np.maximum(hi - lo + 1, 0) - over < self.need).any(axis=(1, 2))    # (J,): one hides it
+                for j in np.asarray(nb)[alone]:
+                    blame[int(j)] = blame.get(int(j), 0) + 1
             ok &= ~hidden
         elif moving.any():
             ok &= ~moving | (visible_beams_behind(mine, []) >= self.need).all(axis=1)
@@ -185,15 +196,66 @@ class _Team:
                 continue
             if mine_wide is None:
                 mine_wide = beam_span(self.cfg, xy, self.wide)
-            rest = [self.spans(m, t) for m in self.nb[j] if m != k]
-            target = tuple(a[None] for a in self.spans(j, t, wide=False))
-            hides = ~(visible_beams_behind(target, rest + [mine_wide]) >= self.need).all(axis=1)
+            hides = ~(self._visible_past(k, j, t, mine_wide) >= self.need).all(axis=1)
             if blame is not None and hides.any():
                 blame[j] = blame.get(j, 0) + int(hides.sum())
             ok &= ~hides
         if self.static is not None:
             ok &= (np.linalg.norm(xy - self.static[0], axis=-1) >= self.static[1]).all(axis=1)
         return ok
+
+    def _visible_behind(self, k: int, t: int, nb: list, occ_spans: list, mine) -> np.ndarray:
+        """visible_beams_behind(mine (C, Q), occ_spans) from a table cached for the planning of k: per sample, the
+        occluders by range and the running count, over the beams, of those the nearest p of them block."""
+        key = (k, min(t, self._static_from))
+        hit = self._block_cache.get(key)
+        if hit is None:
+            q = self.cfg.samples
+            olo, ohi, orng = (np.stack([np.broadcast_to(sp[n], (q,)) for sp in occ_spans]) for n in range(3))  # (J, Q)
+            order = np.argsort(orng, axis=0)
+            olo, ohi, orng = (np.take_along_axis(a, order, 0) for a in (olo, ohi, orng))
+            beam = np.arange(self.nbeams)
+            cover = np.zeros((q, len(occ_spans) + 1, self.nbeams), bool)
+            for p in range(len(occ_spans)):
+                cover[:, p + 1] = cover[:, p] | ((beam >= olo[p][:, None]) & (beam <= ohi[p][:, None]))
+            cum = np.zeros((q, len(occ_spans) + 1, self.nbeams + 1), np.int16)
+            np.cumsum(cover, axis=2, out=cum[:, :, 1:])
+            hit = (orng, cum)
+            self._block_cache[key] = hit
+        orng, cum = hit
+        lo, hi, rng = mine
+        nearer = (orng[None] < rng[:, None]).sum(axis=1)                                # (C, Q): how many block
+        rows = np.arange(cum.shape[0])
+        lo_c = np.clip(lo, 0, self.nbeams)
+        hi_c = np.clip(hi + 1, lo_c, self.nbeams)
+        blocked = cum[rows, nearer, hi_c].astype(int) - cum[rows, nearer, lo_c]
+        return np.maximum(hi - lo + 1, 0) - blocked
+
+    def _visible_past(self, k: int, j: int, t: int, occluder) -> np.ndarray:
+        """visible_beams_behind(j's span in period t, [every neighbour of j but k] + [occluder (C, Q)]) -> (C, Q): j's
+        beams left visible behind the others, a mask over its beams cached for the planning of k, then the ones the
+        occluder also blocks counted from the mask's running sum."""
+        key = (k, j, t)
+        hit = self._mask_cache.get(key)
+        if hit is None:
+            lo, hi, rng = self.spans(j, t, wide=False)
+            width = int(max(1, (hi - lo + 1).max()))
+            beam = lo[:, None] + np.arange(width)
+            vis = beam <= hi[:, None]
+            for m in self.nb[j]:
+                if m != k:
+                    olo, ohi, orng = self.spans(m, t)
+                    vis &= ~((orng < rng)[:, None] & (beam >= olo[:, None]) & (beam <= ohi[:, None]))
+            cum = np.concatenate([np.zeros((len(lo), 1), int), np.cumsum(vis, axis=1)], axis=1)
+            hit = (lo, rng, width, cum)
+            self._mask_cache[key] = hit
+        lo, rng, width, cum = hit
+        klo, khi, krng = occluder
+        a = np.clip(klo - lo, 0, width)
+        b = np.clip(khi - lo + 1, 0, width)
+        rows = np.arange(len(lo))
+        blocked = np.where((krng < rng) & (b > a), cum[rows, b] - cum[rows, a], 0)
+        return cum[:, -1] - blocked
 
     def horizon(self) -> int:
         """Periods until every planned barrel has arrived."""
@@ -203,6 +265,9 @@ class _Team:
         """The earliest arrival of barrel k over its path options but the `banned` ones (chosen by completion time,
         not by rule)."""
         best = None
+        self._mask_cache.clear()                        # the others' motions are fixed while k is planned
+        self._block_cache.clear()
+        self._static_from = max((len(m.xy) for j, m in self.planned.items() if j != k), default=0)
         for n, path in enumerate(self.options[k]):      # sorted by the periods each takes alone: a lower bound
             if n in banned:
                 continue
