@@ -34,6 +34,18 @@ def test_scenario_generate_then_plan(tmp_path):
     assert len(doc["barrels"]) == 10
 
 
+def test_rsb_plan_plans_generated_20_and_50_barrel_closures(tmp_path):
+    """`rsb plan` succeeds on the generated 20-barrel closure and on the 50 packed at 0.9 m (one fixed laser sees
+    it); each plan passes the validator (rsb plan exits 0 only then)."""
+    for n, spacing in ((20, 1.0), (50, 0.9)):
+        scene, plan = tmp_path / f"closure{n}.yaml", tmp_path / f"plan{n}.json"
+        rsb("scenario", "generate", "--barrels", n, "--spacing", spacing, "-o", scene, check=True)
+        proc = rsb("plan", scene, "--json", plan, check=True)
+        assert f"plan of closure-{n}: {n} barrels" in proc.stdout
+        doc = json.loads(plan.read_text())
+        assert doc["in_work_area"] and doc["visibility_ok"] and doc["speed_ok"] and len(doc["barrels"]) == n
+
+
 @pytest.mark.parametrize("name", ["lane_closure_field_test.yaml", "default.yaml", "targets_small.yaml"])
 def test_rsb_plan_writes_a_valid_plan(tmp_path, name):
     out = tmp_path / "plan.json"

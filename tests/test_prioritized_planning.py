@@ -174,3 +174,32 @@ def test_a_plan_through_an_intermediate_point_validates():
     res = plan_scenario(sc)
     assert res.validation["ok"], res.validation["problems"]
     assert [i for i, b in res.plan.barrels.items() if b.path.via is not None]
+
+
+def test_line_of_sight_assignment_fills_a_long_closure_from_its_ends():
+    """The 50-device closure packed at 0.9 m, seen at a grazing angle from one laser: the bottleneck assignment is
+    refused, so the assignment in line-of-sight order is tried next. Its farthest targets at each end go to the
+    barrels staged at that end of the row by the lane (nothing stands between them and the target)."""
+    from rsb_experiments.scenes import closure_scene, scenario_of
+    from rsb_lead.planner import target_assignments
+    sc = scenario_of(closure_scene(50, spacing=0.9))
+    cfg = config_for(sc)
+    sight = list(target_assignments(sc, cfg))[1]
+    lx, ly, _ = cfg.laser_pose
+    start = {b.id: b.pose for b in sc.barrels}
+    near_row = max(p[1] for p in start.values())
+    for end in (min, max):
+        far = end(sight, key=lambda i: sight[i][0])                    # the target at that end of the formation
+        row = [i for i in start if abs(start[i][1] - near_row) < 1e-9]
+        assert far == end(row, key=lambda i: start[i][0]), (far, sight[far])
+
+
+@pytest.mark.parametrize("n,spacing", [(50, 0.9)])
+def test_the_packed_50_device_closure_plans_and_validates(n, spacing):
+    """One fixed laser at 0.25 deg in the middle: the 50-device closure packed at 0.9 m plans and passes the
+    independent validator (the goal of the benchmark; `rsb plan` on it is tested in test_plan_cli)."""
+    from rsb_experiments.scenes import closure_scene, scenario_of
+    sc = scenario_of(closure_scene(n, spacing=spacing))
+    res = plan_scenario(sc)
+    assert res.validation["ok"], res.validation["problems"]
+    assert len(res.targets) == n
