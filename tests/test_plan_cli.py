@@ -34,6 +34,36 @@ def test_scenario_generate_then_plan(tmp_path):
     assert len(doc["barrels"]) == 10
 
 
+def test_scenario_generate_layouts_sides_staging_and_targets(tmp_path):
+    """The generator's options: the full closure layout (here a tangent and a downstream taper), the left lane (the
+    mirror image of the right), seeded random staging on the shoulder, and explicit targets; every file loads, and a
+    layout that needs another number of barrels is refused naming the parts."""
+    base = ("--barrels", 18, "--scale", 0.15, "--tangent", 40, "--downstream-taper", 30)
+    right, left = tmp_path / "right.yaml", tmp_path / "left.yaml"
+    rsb("scenario", "generate", *base, "-o", right, check=True)
+    proc = rsb("scenario", "generate", *base, "--side", "left", "--staging", "random", "--seed", 3, "-o", left,
+               check=True)
+    assert "close the left lane" in proc.stdout and "downstream taper 30 m" in proc.stdout
+    r, lf = load_scenario(right), load_scenario(left)
+    assert r.lane_closure.layout.tangent == 40 and lf.lane_closure.side == "left"
+    import numpy as np
+
+    from rsb_lead.formation import taper_for_scenario
+    assert np.allclose(np.asarray(taper_for_scenario(lf)) * (1, -1), taper_for_scenario(r))
+    assert len({round(b.pose[2], 3) for b in lf.barrels}) > 1                # random headings
+    assert all(3.0 < b.pose[1] < 5.0 for b in lf.barrels)                    # on the left shoulder
+    wrong = rsb("scenario", "generate", *base[2:], "--barrels", 20, "-o", tmp_path / "wrong.yaml")
+    assert wrong.returncode == 1 and "exactly 18 devices" in wrong.stderr and not (tmp_path / "wrong.yaml").exists()
+    points = tmp_path / "points.yaml"
+    points.write_text("[[1, -1], [3, -1.5], [5, -2]]\n")
+    rsb("scenario", "generate", "--barrels", 3, "--kind", "targets", "--targets", points, "-o", tmp_path / "t.yaml",
+        check=True)
+    t = load_scenario(tmp_path / "t.yaml")
+    assert sorted(tuple(x.position) for x in t.targets) == [(1, -1), (3, -1.5), (5, -2)] and t.lane_closure is None
+    bad = rsb("scenario", "generate", "--barrels", 3, "--kind", "targets", "-o", tmp_path / "t2.yaml")
+    assert bad.returncode == 1 and "--targets FILE" in bad.stderr
+
+
 def test_rsb_plan_plans_generated_20_and_50_barrel_closures(tmp_path):
     """`rsb plan` succeeds on the generated 20-barrel closure and on the 50 packed at 0.9 m (one fixed laser sees
     it); each plan passes the validator (rsb plan exits 0 only then)."""

@@ -75,11 +75,27 @@ def _parser() -> argparse.ArgumentParser:
     scs = sc.add_subparsers(dest="scenario_command", required=True, metavar="ACTION")
     g = scs.add_parser("generate", help="a lane closure (taper + tangent) or a seeded random scene")
     g.add_argument("--barrels", type=int, required=True, help="number of barrels N")
-    g.add_argument("--kind", choices=("closure", "random"), default="closure")
+    g.add_argument("--kind", choices=("closure", "targets", "random"), default="closure",
+                   help="closure: a MUTCD lane closure (default); targets: explicit targets on the same road; "
+                        "random: seeded random starts and targets")
     g.add_argument("--speed-mph", type=float, default=45.0, help="closure: posted speed (default 45)")
     g.add_argument("--lane-width", type=float, default=3.0, help="closure: m (default 3.0)")
+    g.add_argument("--lanes", type=int, default=2, help="closure: lanes in the direction of travel (default 2)")
+    g.add_argument("--side", choices=("right", "left"), default="right", help="closure: the lane closed (default right)")
     g.add_argument("--spacing", type=float, default=1.0,
-                   help="closure: device spacing along the road in m; sets the scale (default 1.0)")
+                   help="closure: device spacing in the taper in m; sets the scale (default 1.0)")
+    g.add_argument("--scale", type=float, default=None, help="closure: the scale itself, 0 < scale <= 1 (instead "
+                                                             "of --spacing)")
+    g.add_argument("--shoulder-width", type=float, default=None,
+                   help="closure layout: a shoulder taper (L/3) for a shoulder this wide, m (full size)")
+    g.add_argument("--buffer", type=float, default=None, help="closure layout: buffer length, m (full size)")
+    g.add_argument("--tangent", type=float, default=None,
+                   help="closure layout: tangent (activity area) length, m (full size); default: the barrels left")
+    g.add_argument("--downstream-taper", type=float, default=None,
+                   help="closure layout: downstream taper length, m (full size; MUTCD: 50-100 ft per lane)")
+    g.add_argument("--targets", default=None, help="targets: a YAML file with a list of [x, y] (m, map frame)")
+    g.add_argument("--staging", choices=("rows", "random"), default="rows",
+                   help="closure, targets: barrels in rows on the shoulder (default) or at seeded random places there")
     g.add_argument("--resolution", type=float, default=0.25, help="laser resolution in deg (default 0.25)")
     g.add_argument("--seed", type=int, default=7, help="random: placement seed; both: the simulator's seed")
     g.add_argument("-o", "--output", required=True, help="file to write (must not exist)")
@@ -149,11 +165,27 @@ def _scenario(args) -> int:
 
     from rsb_experiments import scenes
     try:
-        if args.kind == "closure":
+        layout = {k: v for k, v in (("shoulder_width", args.shoulder_width), ("buffer", args.buffer),
+                                     ("tangent", args.tangent), ("downstream_taper", args.downstream_taper))
+                  if v is not None}
+        if args.kind in ("closure", "targets"):
+            explicit = None
+            if args.kind == "targets":
+                import yaml
+                if not args.targets:
+                    raise ValueError("--kind targets needs --targets FILE (a YAML list of [x, y])")
+                explicit = yaml.safe_load(Path(args.targets).read_text())
+                if not isinstance(explicit, list) or not all(isinstance(p, list) and len(p) == 2 for p in explicit):
+                    raise ValueError(f"{args.targets}: expected a YAML list of [x, y] pairs")
             doc = scenes.closure_scene(args.barrels, args.speed_mph, args.lane_width, args.spacing, args.resolution,
-                                       seed=args.seed)
-            what = (f"{args.barrels} barrels close the right lane at {args.speed_mph:g} mph: merging taper and "
-                    f"tangent, devices {args.spacing:g} m apart, staged on the shoulder")
+                                       seed=args.seed, side=args.side, lanes=args.lanes, scale=args.scale,
+                                       layout=layout or None, staging=args.staging, explicit=explicit)
+            parts = ("merging taper and tangent" if not layout else
+                     "full closure (" + ", ".join(f"{k.replace('_', ' ')} {v:g} m" for k, v in layout.items()) + ")")
+            what = (f"{args.barrels} barrels close the {args.side} lane at {args.speed_mph:g} mph: {parts}, scale "
+                    f"{doc['goal']['lane_closure']['scale']:.4g}, staged on the shoulder ({args.staging})"
+                    if explicit is None else f"{args.barrels} barrels to explicit targets, staged on the shoulder "
+                                             f"({args.staging})")
         else:
             doc = scenes.random_scene(args.barrels, args.seed, args.resolution)
             what = f"{args.barrels} barrels, random starts and targets (seed {args.seed})"

@@ -141,6 +141,21 @@ def test_lane_closure_defaults():
     assert "scale" not in closure.to_dict()
 
 
+def test_lane_closure_layout_is_parsed_and_checked():
+    """goal.lane_closure.layout: the full closure's parts (full-size metres); bad values are named by their path."""
+    from rsb_common.scenario import ClosureLayout, ScenarioError
+    data = base()
+    data["goal"] = {"lane_closure": dict(LANE_CLOSURE, layout={"shoulder_width": 2.4, "buffer": 50,
+                                                               "tangent": 200, "downstream_taper": 30})}
+    closure = load_scenario_dict(data).lane_closure
+    assert closure.layout == ClosureLayout(shoulder_width=2.4, buffer=50.0, tangent=200.0, downstream_taper=30.0)
+    assert load_scenario_dict(load_scenario_dict(data).to_dict()).lane_closure == closure      # round trip
+    data["goal"]["lane_closure"]["layout"] = {"tangent": -5, "median": 3}
+    with pytest.raises(ScenarioError) as err:
+        load_scenario_dict(data)
+    assert "goal.lane_closure.layout.tangent" in str(err.value) and "median" in str(err.value)
+
+
 @pytest.mark.parametrize(
     "yaw, expected",
     [(3 * math.pi / 2, -math.pi / 2), (-math.pi, math.pi), (math.pi, math.pi), (7.0, 7.0 - 2 * math.pi)],

@@ -20,14 +20,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from rsb_common.scenario import LaneClosure, RobotParams, load_scenario_dict
+from rsb_common.scenario import ClosureLayout, LaneClosure, RobotParams, load_scenario_dict
 from rsb_lead import formation
 
-CURB_Y, EDGE_Y, FAR_Y, MEDIAN_Y = -5.0, -3.0, 0.0, 3.0     # m, the field test's road
+CURB_Y, EDGE_Y = -5.0, -3.0     # m, the field test's road: the curb, the closed lane's edge line
 STAGING_DX = 1.1                                             # m, along the road in a row
 # the rows on the shoulder: the one by the lane 0.4 m inside the edge line, the other more than the planner's
 # separation (safety distance + its 0.1 m margin) behind it, so a barrel may turn in place beside its neighbour
 STAGING_ROWS_Y = (EDGE_Y - 0.4 - (RobotParams.safety_distance + 0.15), EDGE_Y - 0.4)
+RANDOM_STAGING_DX = 1.6      # m of shoulder per barrel staged at random
 ONE_ROW_MAX = 20              # barrels staged in one row; more in two (the row by the lane leaves first)
 BEAMS_NEEDED = 3 + 2          # beams a moving barrel must cover: the lead's min_beams, +1 planner margin, +1 quantization
 
@@ -54,20 +55,80 @@ def _doc(name: str, seed: int, work_area, laser_pose, resolution_deg: float, bar
 
 
 def closure_scene(n: int, speed_mph: float = 45.0, lane_width: float = 3.0, spacing: float = 1.0,
-                  resolution_deg: float = 0.25, per_row: int | None = None, seed: int = 7) -> dict:
-    """N barrels staged on the shoulder close the right lane: the merging taper, then its tangent, `spacing` m
-    between devices along the road (scale = spacing / S ft)."""
+                  resolution_deg: float = 0.25, per_row: int | None = None, seed: int = 7, side: str = "right",
+                  lanes: int = 2, scale: float | None = None, layout: dict | None = None,
+                  staging: str = "rows", explicit=None) -> dict:
+    """N barrels staged on the shoulder close the right (or left) lane of `lanes`: the merging taper and its tangent
+    (or the full layout: shoulder taper, buffer, tangent, downstream taper), `spacing` m between the taper's devices
+    along the road (scale = spacing / S ft) unless `scale` is given. staging: 'rows' along the shoulder, or 'random'
+    (seeded places on the shoulder strip beside the formation, any heading). explicit: N (x, y) targets (map frame,
+    as for the right side; mirrored for the left) instead of the closure, each barrel's by the matching of least
+    total distance."""
     if n < 2:
         raise ValueError(f"a closure scene needs at least 2 barrels, got {n}")
-    scale = spacing / formation.device_spacing_m(speed_mph)
-    if scale > 1.0:
-        raise ValueError(f"spacing {spacing} m is more than the MUTCD spacing at {speed_mph} mph "
-                         f"({formation.device_spacing_m(speed_mph):.2f} m): scale would exceed 1")
+    if side not in ("right", "left"):
+        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+    if staging not in ("rows", "random"):
+        raise ValueError(f"staging must be 'rows' or 'random', got {staging!r}")
+    if scale is None:
+        scale = spacing / formation.device_spacing_m(speed_mph)
+    if not 0.0 < scale <= 1.0:
+        raise ValueError(f"scale {scale:g} (spacing {spacing:g} m at {speed_mph:g} mph, MUTCD spacing "
+                         f"{formation.device_spacing_m(speed_mph):.2f} m) must be in (0, 1]")
+    far_y = EDGE_Y + lane_width
+    layout_spec = None if layout is None else ClosureLayout(**layout)
+    # built for the right lane; a left closure is its mirror image across the road's centre line (y -> -y)
     closure = LaneClosure(side="right", lane_width=lane_width, speed_mph=speed_mph, start_x=0.0,
-                          edge_y=EDGE_Y, lanes=2, scale=scale)
-    targets = np.asarray(formation.merging_taper(closure, n))
+                          edge_y=EDGE_Y, lanes=lanes, scale=scale, layout=layout_spec)
+    if explicit is None:
+        targets = np.asarray(formation.merging_taper(closure, n))
+    else:
+        targets = np.asarray(explicit, float).reshape(-1, 2) * (1.0, 1.0 if side == "right" else -1.0)
+        if len(targets) != n:
+            raise ValueError(f"{len(targets)} explicit targets for {n} barrels")
     x0, x1 = float(targets[:, 0].min()), float(targets[:, 0].max())
     mid = (x0 + x1) / 2.0
+    if staging == "rows":
+        starts = _staging_rows(n, mid, per_row)
+    else:
+        half = max(x1 - x0, RANDOM_STAGING_DX * n) / 2.0       # a strip long enough for n at random
+        starts = _staging_random(n, mid - half, mid + half, np.random.default_rng(seed))
+    laser = (float(mid), EDGE_Y + lanes * lane_width, -math.pi / 2)       # across the road, at its far edge
+    reach = visible_range(resolution_deg)
+    pts = np.vstack([targets, starts[:, :2]])
+    far = float(np.max(np.hypot(pts[:, 0] - laser[0], pts[:, 1] - laser[1])))
+    if far > reach:
+        raise ValueError(f"{n} barrels: the formation and the staging rows reach {far:.1f} m from the laser, beyond "
+                         f"the {reach:.1f} m at which a barrel covers {BEAMS_NEEDED} beams of {resolution_deg} deg; "
+                         f"one fixed laser cannot see it (a smaller spacing, a finer resolution, or a moving lead)")
+    lo, hi = min(x0, float(starts[:, 0].min())) - 2.0, max(x1, float(starts[:, 0].max())) + 2.0
+    shoulder = CURB_Y if layout_spec is None or layout_spec.shoulder_width is None else \
+        min(CURB_Y, EDGE_Y - layout_spec.shoulder_width - 0.5)
+    work_area = [(lo, shoulder), (hi, shoulder), (hi, far_y + 0.3), (lo, far_y + 0.3)]
+    features = [{"kind": "line", "points": [[round(lo, 3), shoulder], [round(hi, 3), shoulder]], "label": "curb"}]
+    goal = {"lane_closure": closure.to_dict()}
+    if explicit is not None:                 # each barrel's target: the matching of least total distance
+        from scipy.optimize import linear_sum_assignment
+        _, match = linear_sum_assignment(np.linalg.norm(starts[:, None, :2] - targets[None], axis=-1))
+        goal = {"targets": [{"id": i + 1, "position": [round(float(x), 4), round(float(y), 4)]}
+                            for i, (x, y) in enumerate(targets[match])]}
+    if side == "left":
+        starts = starts * (1.0, -1.0, -1.0)
+        laser = (laser[0], -laser[1], math.pi / 2)
+        work_area = [(x, -y) for x, y in reversed(work_area)]
+        for f in features:
+            f["points"] = [[x, -y] for x, y in f["points"]]
+        if explicit is None:
+            goal["lane_closure"].update(side="left", edge_y=-EDGE_Y)
+        else:
+            for t in goal["targets"]:
+                t["position"][1] = -t["position"][1]
+    name = f"closure-{n}" if explicit is None else f"targets-{n}"
+    return _doc(name, seed, work_area, laser, resolution_deg, starts, goal, features)
+
+
+def _staging_rows(n: int, mid: float, per_row: int | None) -> np.ndarray:
+    """Poses of n barrels in the shoulder's rows centred on x = mid, facing along the road."""
     rows = len(STAGING_ROWS_Y)
     per_row = per_row or (n if n <= ONE_ROW_MAX else math.ceil(n / rows))
     k = np.arange(n)
@@ -77,22 +138,22 @@ def closure_scene(n: int, speed_mph: float = 45.0, lane_width: float = 3.0, spac
     in_row = k % per_row
     count = np.minimum(per_row, n - row * per_row)
     xs = mid + STAGING_DX * (in_row - (count - 1) / 2.0)
-    starts = np.column_stack([xs, np.asarray(STAGING_ROWS_Y)[row], np.zeros(n)])
-    laser = (float(mid), MEDIAN_Y, -math.pi / 2)
-    reach = visible_range(resolution_deg)
-    pts = np.vstack([targets, starts[:, :2]])
-    far = float(np.max(np.hypot(pts[:, 0] - laser[0], pts[:, 1] - laser[1])))
-    if far > reach:
-        raise ValueError(f"{n} barrels: the formation and the staging rows reach {far:.1f} m from the laser, beyond "
-                         f"the {reach:.1f} m at which a barrel covers {BEAMS_NEEDED} beams of {resolution_deg} deg; "
-                         f"one fixed laser cannot see it (a smaller spacing, a finer resolution, or a moving lead)")
-    lo, hi = min(x0, xs.min()) - 2.0, max(x1, xs.max()) + 2.0
-    work_area = [(lo, CURB_Y), (hi, CURB_Y), (hi, FAR_Y + 0.3), (lo, FAR_Y + 0.3)]
-    lo, hi = float(lo), float(hi)
-    features = [{"kind": "line", "points": [[round(lo, 3), CURB_Y], [round(hi, 3), CURB_Y]], "label": "curb"}]
-    goal = {"lane_closure": {"side": "right", "lane_width": lane_width, "speed_mph": speed_mph, "start_x": 0.0,
-                             "edge_y": EDGE_Y, "lanes": 2, "scale": float(scale)}}
-    return _doc(f"closure-{n}", seed, work_area, laser, resolution_deg, starts, goal, features)
+    return np.column_stack([xs, np.asarray(STAGING_ROWS_Y)[row], np.zeros(n)])
+
+
+def _staging_random(n: int, x0: float, x1: float, rng, min_gap: float = 1.2) -> np.ndarray:
+    """Seeded poses of n barrels on the shoulder strip (between the rows' lines) along x0..x1, any heading,
+    every two at least min_gap m apart."""
+    y_lo, y_hi = min(STAGING_ROWS_Y), max(STAGING_ROWS_Y)
+    pts = np.empty((0, 2))
+    for _ in range(200):
+        cand = np.column_stack([rng.uniform(x0, x1, 4 * n), rng.uniform(y_lo, y_hi, 4 * n)])
+        for c in cand:
+            if not len(pts) or np.min(np.hypot(*(pts - c).T)) >= min_gap:
+                pts = np.vstack([pts, c])
+                if len(pts) == n:
+                    return np.column_stack([pts, rng.uniform(-math.pi, math.pi, n)])
+    raise ValueError(f"cannot place {n} barrels {min_gap} m apart on the shoulder beside x {x0:.1f}..{x1:.1f}")
 
 
 def random_scene(n: int, seed: int, resolution_deg: float = 0.25, min_gap: float = 1.2) -> dict:

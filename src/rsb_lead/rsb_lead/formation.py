@@ -17,6 +17,7 @@ __all__ = [
     "FOOT",
     "HIGH_SPEED_FROM_MPH",
     "bottleneck_assignment",
+    "closure_parts",
     "device_spacing_m",
     "merging_taper",
     "scale_to_fit",
@@ -45,6 +46,8 @@ HIGH_SPEED_FROM_MPH = 45.0
 # barrels, they are spread evenly over the whole taper, so it stays closed end to end (wider gaps rather than
 # an open end). A single barrel marks where the taper begins.
 
+TANGENT_SPACING_FACTOR = 2.0  # MUTCD 6K.01: devices on a tangent at most 2 S ft apart (S in a taper)
+DOWNSTREAM_SPACING_M = 20 * FOOT  # m: about 20 ft between the devices of a downstream taper (MUTCD 6C.08)
 _ROUND_SLACK = 1e-9  # relative slack in ceil(L / spacing), so an exact multiple does not get an extra interval
 _BOUNDARY_SLACK = 1e-9  # m: a target this close to the work area's boundary counts as on it (rounding)
 
@@ -118,7 +121,7 @@ def scale_to_fit(closure: LaneClosure, max_length_m: float, n_barrels: int | Non
         full = taper_length_m(closure.lane_width, closure.speed_mph)
     else:
         offsets, _ = _layout(closure, _barrel_count(n_barrels))
-        full = float(offsets[-1])
+        full = float(np.ptp(offsets))
     if full * scale <= max_length_m:
         return closure
     fitted = max_length_m / full
@@ -127,8 +130,71 @@ def scale_to_fit(closure: LaneClosure, max_length_m: float, n_barrels: int | Non
     return dataclasses.replace(closure, scale=fitted)
 
 
+def closure_parts(closure: LaneClosure, n: int | None = None) -> dict:
+    """Devices per part of a closure with a layout (MUTCD 6K.01, 11th ed.; 2009: 6F.63, 6C.08): {'shoulder taper',
+    'merging taper', 'tangent', 'downstream taper'}. Tapers at most S ft apart, the buffer and tangent at most 2 S ft;
+    a tangent without a length takes the barrels the other parts leave (n)."""
+    layout = closure.layout
+    spacing = device_spacing_m(closure.speed_mph)
+    parts = {"shoulder taper": 0, "merging taper": taper_positions(closure), "tangent": 0, "downstream taper": 0}
+    if layout is None:
+        return parts
+    if layout.shoulder_width is not None:        # its last device is the merging taper's first
+        parts["shoulder taper"] = _intervals(taper_length_m(layout.shoulder_width, closure.speed_mph) / 3.0, spacing)
+    if layout.downstream_taper is not None:      # its first device is the tangent's last
+        parts["downstream taper"] = _intervals(layout.downstream_taper, DOWNSTREAM_SPACING_M)
+    if layout.tangent is not None:
+        parts["tangent"] = _intervals(layout.buffer + layout.tangent, TANGENT_SPACING_FACTOR * spacing)
+    elif n is not None:
+        parts["tangent"] = n - sum(parts.values())
+    return parts
+
+
+def _intervals(length: float, spacing: float) -> int:
+    return max(1, math.ceil(length / spacing * (1 - _ROUND_SLACK)))
+
+
+def _full_layout(closure: LaneClosure, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """_layout of a closure with a layout: the shoulder taper from the outer shoulder edge to the edge line, the
+    merging taper, the buffer and tangent along the far line, the downstream taper back to the edge line."""
+    layout = closure.layout
+    parts = closure_parts(closure, n)
+    total = sum(parts.values())
+    if total != n or parts["tangent"] < 1:
+        fixed = {k: v for k, v in parts.items() if k != "tangent" or layout.tangent is not None}
+        needed = sum(fixed.values()) + (0 if layout.tangent is not None else 1)
+        what = ", ".join(f"{k} {v}" for k, v in fixed.items() if v)
+        rule = "exactly" if layout.tangent is not None else "at least (1 on the tangent)"
+        raise ValueError(f"lane closure layout: it takes {rule} {needed} devices ({what}), the scenario has {n} "
+                         f"barrels; fix: as many barrels, or another layout (a tangent without a length takes the rest)")
+    length = taper_length_m(closure.lane_width, closure.speed_mph)
+    spacing = device_spacing_m(closure.speed_mph)
+    offsets, fractions = [], []
+    if parts["shoulder taper"]:
+        k = parts["shoulder taper"]
+        ls = taper_length_m(layout.shoulder_width, closure.speed_mph) / 3.0
+        i = np.arange(k)
+        offsets.append(-ls + ls * i / k)
+        fractions.append(-(layout.shoulder_width / closure.lane_width) * (1 - i / k))
+    k = parts["merging taper"] - 1
+    offsets.append(length * np.arange(k + 1) / k)
+    fractions.append(np.arange(k + 1) / k)
+    k = parts["tangent"]
+    step = (layout.buffer + layout.tangent) / k if layout.tangent is not None else TANGENT_SPACING_FACTOR * spacing
+    offsets.append(length + step * np.arange(1, k + 1))
+    fractions.append(np.ones(k))
+    if parts["downstream taper"]:
+        k = parts["downstream taper"]
+        i = np.arange(1, k + 1)
+        offsets.append(offsets[-1][-1] + layout.downstream_taper * i / k)
+        fractions.append(1 - i / k)
+    return np.concatenate(offsets), np.concatenate(fractions)
+
+
 def _layout(closure: LaneClosure, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Full-size offsets along the road from start_x (m) and fractions across the lane (0 at edge_y, 1 at the far line)."""
+    if closure.layout is not None:
+        return _full_layout(closure, n)
     length = taper_length_m(closure.lane_width, closure.speed_mph)
     spacing = device_spacing_m(closure.speed_mph)
     in_taper = taper_positions(closure)

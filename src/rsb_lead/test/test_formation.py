@@ -351,3 +351,37 @@ def test_bottleneck_errors():
     with pytest.raises(ValueError, match="matrix"):
         bottleneck_assignment([1.0, 2.0])
     assert bottleneck_assignment(np.zeros((3, 0))).tolist() == []
+
+
+def test_full_closure_layout_parts_and_spacing():
+    """A closure with a layout (MUTCD 6K.01): the shoulder taper (L/3 for the shoulder's width) from the outer
+    shoulder edge, the merging taper, buffer + tangent at most 2 S apart, the downstream taper back to the edge line
+    about 20 ft apart; the counts worked by hand for 45 mph and a 3.6 m lane (L = 162 m, S = 13.716 m)."""
+    from rsb_common.scenario import ClosureLayout
+    from rsb_lead.formation import closure_parts
+    layout = ClosureLayout(shoulder_width=2.4, buffer=50.0, tangent=200.0, downstream_taper=30.0)
+    c = LaneClosure("right", 3.6, 45.0, 0.0, -3.0, lanes=2, scale=None, layout=layout)
+    parts = closure_parts(c)
+    # shoulder: 36 m / S -> 3 intervals; merging: 162 / S -> 12 intervals, 13 devices; tangent 250 / 2S -> 10;
+    # downstream 30 m / 6.096 m -> 5
+    assert parts == {"shoulder taper": 3, "merging taper": 13, "tangent": 10, "downstream taper": 5}
+    pts = np.asarray(merging_taper(c, 31))
+    assert tuple(pts[0]) == pytest.approx((-36.0, -3.0 - 2.4))           # the outer shoulder edge, L/3 upstream
+    assert tuple(pts[3]) == pytest.approx((0.0, -3.0))                   # the merging taper begins at the edge line
+    assert tuple(pts[15]) == pytest.approx((162.0, 0.6))                 # and ends at the far line
+    gaps = np.diff(pts[:, 0])
+    S = device_spacing_m(45.0)
+    assert np.all(gaps[:15] <= S + 1e-9)                                 # tapers: at most S
+    assert np.all(gaps[15:25] <= 2 * S + 1e-9) and np.all(gaps[15:25] > S)   # tangent: at most 2 S
+    assert tuple(pts[-1]) == pytest.approx((162.0 + 250.0 + 30.0, -3.0))  # back at the edge line
+    assert np.all(gaps[25:] == pytest.approx(6.0))
+    with pytest.raises(ValueError, match=r"exactly 31 devices \(shoulder taper 3, merging taper 13, tangent 10, "
+                                         r"downstream taper 5\), the scenario has 30 barrels"):
+        merging_taper(c, 30)
+    # a tangent without a length takes the barrels the other parts leave, 2 S apart
+    open_end = dataclasses.replace(c, layout=ClosureLayout(downstream_taper=30.0))
+    pts = np.asarray(merging_taper(open_end, 20))
+    assert closure_parts(open_end, 20)["tangent"] == 2
+    assert np.diff(pts[12:15, 0]) == pytest.approx([2 * S, 2 * S])
+    with pytest.raises(ValueError, match="at least"):
+        merging_taper(open_end, 18)

@@ -7,6 +7,7 @@ from .model import (
     MAX_LASER_RANGE,
     MAX_ROBOT_SPEED,
     BarrelSpec,
+    ClosureLayout,
     LaneClosure,
     LaserSpec,
     RobotParams,
@@ -20,6 +21,7 @@ from .yaml_io import load_scenario, load_scenario_dict
 
 __all__ = [
     "BarrelSpec",
+    "ClosureLayout",
     "LaneClosure",
     "LaserSpec",
     "RobotParams",

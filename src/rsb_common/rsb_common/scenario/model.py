@@ -45,6 +45,18 @@ class TargetSpec:
 
 
 @dataclass(frozen=True)
+class ClosureLayout:
+    """The MUTCD closure around the merging taper (lengths full size in m, shrunk by the closure's scale)."""
+    shoulder_width: float | None = None  # m: a shoulder taper (L/3 with W the shoulder width) ends where it begins
+    buffer: float = 0.0  # m: the longitudinal buffer after the merging taper, delineated as the tangent
+    tangent: float | None = None  # m: the activity area; None: as long as the barrels left for it make it
+    downstream_taper: float | None = None  # m: from the far line back to the edge line after the tangent
+
+    def to_dict(self) -> dict[str, Any]:
+        return {key: value for key, value in asdict(self).items() if value is not None}
+
+
+@dataclass(frozen=True)
 class LaneClosure:
     side: str  # 'left' | 'right'
     lane_width: float  # m
@@ -55,9 +67,13 @@ class LaneClosure:
     edge_y: float
     lanes: int = 2
     scale: float | None = None  # 0 < scale <= 1 shrinks the closure geometry
+    layout: ClosureLayout | None = None  # None: the merging taper, then its tangent at the taper's spacing
 
     def to_dict(self) -> dict[str, Any]:
-        return {key: value for key, value in asdict(self).items() if value is not None}
+        out = {key: value for key, value in asdict(self).items() if value is not None and key != "layout"}
+        if self.layout is not None:
+            out["layout"] = self.layout.to_dict()
+        return out
 
 
 @dataclass(frozen=True)

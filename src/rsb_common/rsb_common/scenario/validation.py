@@ -16,6 +16,7 @@ from .model import (
     MAX_BARREL_ID,
     MAX_LASER_RANGE,
     MAX_ROBOT_SPEED,
+    ClosureLayout,
     LaneClosure,
     LaserSpec,
     Point,
@@ -211,10 +212,21 @@ def _parse_targets(
 def _parse_lane_closure(c: _Checker, value: Any) -> LaneClosure | None:
     path = "goal.lane_closure"
     required = ("side", "lane_width", "speed_mph", "start_x", "edge_y")
-    m = c.mapping(value, path, required=required, optional=("lanes", "scale"))
+    m = c.mapping(value, path, required=required, optional=("lanes", "scale", "layout"))
     if m is None:
         return None
     scale = _field(m, "scale", None)
+    layout = None
+    if _field(m, "layout", None) is not None:
+        lp = f"{path}.layout"
+        lm = c.mapping(m["layout"], lp, required=(),
+                       optional=("shoulder_width", "buffer", "tangent", "downstream_taper")) or {}
+
+        def opt(key, **bound):
+            v = _field(lm, key, None)
+            return None if v is None else c.number(v, f"{lp}.{key}", **bound)
+        layout = ClosureLayout(shoulder_width=opt("shoulder_width", gt=0), buffer=opt("buffer", ge=0) or 0.0,
+                               tangent=opt("tangent", gt=0), downstream_taper=opt("downstream_taper", gt=0))
     return LaneClosure(
         side=c.string(_field(m, "side"), f"{path}.side", choices=LANE_SIDES),
         lane_width=c.number(_field(m, "lane_width"), f"{path}.lane_width", gt=0),
@@ -223,6 +235,7 @@ def _parse_lane_closure(c: _Checker, value: Any) -> LaneClosure | None:
         edge_y=c.number(_field(m, "edge_y"), f"{path}.edge_y"),
         lanes=c.integer(_field(m, "lanes", LaneClosure.lanes), f"{path}.lanes", ge=1),
         scale=None if scale is None else c.number(scale, f"{path}.scale", gt=0, le=1),
+        layout=layout,
     )
 
 
