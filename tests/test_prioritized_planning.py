@@ -203,3 +203,35 @@ def test_the_packed_50_device_closure_plans_and_validates(n, spacing):
     res = plan_scenario(sc)
     assert res.validation["ok"], res.validation["problems"]
     assert len(res.targets) == n
+
+
+def test_order3_path_with_a_chosen_final_heading():
+    """The order-3 curve (eq. 4-7) as a path option: from the start without a turn, forwards, through the target
+    with the final heading chosen (the parabola's is fixed by its start), inside the work area, its wheels within
+    the inner wheel at rest."""
+    from rsb_lead.global_paths import _build_order3, path_options
+    area = [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0)]
+    start, target = (0.0, 0.0, 0.3), (4.0, 1.0)
+    for final in (0.0, math.atan2(1.0, 4.0), -0.4):
+        path = _build_order3(1, start, target, start[2], 0.0, final, 0.01, 0.4)
+        assert path.parabola is None and path.order3 is not None and path.direction > 0
+        assert path.points(path.length) == pytest.approx(target, abs=1e-9)
+        assert float(path.yaw(path.length)) == pytest.approx(final, abs=1e-9)
+        assert float(path.yaw(0.0)) == pytest.approx(start[2], abs=1e-12)
+    opts = path_options(1, start, target, area)
+    assert sum(p.order3 is not None for p in opts) == 3
+    assert not any(p.order3 is not None for p in path_options(1, start, target, area, order3=False))
+
+
+def test_order3_option_is_chosen_by_completion_time_and_validates(monkeypatch):
+    """On the seeded random 5-barrel scene 1, the planner chooses the order-3 curve for some barrels, by completion
+    time: the plan is valid and finishes a period earlier (60 s) than without the option (65 s)."""
+    from rsb_experiments.scenes import random_scene, scenario_of
+    from rsb_lead import global_paths
+    sc = scenario_of(random_scene(5, 1))
+    res = plan_scenario(sc)
+    assert res.validation["ok"], res.validation["problems"]
+    assert any(b.path.order3 is not None for b in res.plan.barrels.values())
+    monkeypatch.setattr(global_paths, "ORDER3_FINAL_RAD", ())
+    without = plan_scenario(sc)
+    assert res.plan.makespan < without.plan.makespan

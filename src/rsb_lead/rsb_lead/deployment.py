@@ -382,7 +382,7 @@ class Deployment:
     def _reversing(self, i: int, now: float) -> bool:
         if self.plan is None or self.phase != EXECUTE:
             return False
-        return self.plan.plan.barrels[i].path.parabola.direction < 0
+        return self.plan.plan.barrels[i].path.direction < 0
 
     def _monitor(self, now: float) -> None:
         if self.phase != EXECUTE:

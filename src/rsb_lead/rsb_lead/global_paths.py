@@ -19,10 +19,11 @@ from functools import cached_property
 import numpy as np
 
 from rsb_common.geometry import distance_to_boundary, points_in_polygon, to_map_frame, to_robot_frame
-from rsb_common.paths import Parabola, SingularPath
+from rsb_common.paths import Cubic, Parabola, SingularPath, UnreachableHeading
 from rsb_common.scenario import RobotParams
 
 BOW_DEG_RAD = tuple(math.radians(d) for d in (30.0, -30.0, 60.0, -60.0))   # headings off the straight line
+ORDER3_FINAL_RAD = tuple(math.radians(d) for d in (0.0, 30.0, -30.0))   # its final heading off the way's bearing
 VIA_OFFSETS = (0.2, -0.2, 0.4, -0.4)   # intermediate points beside the straight way's midpoint, x its length ...
 VIA_MOST = 3.0                         # ... at most this far (m)
 VIA_TURNS_RAD = tuple(math.radians(d) for d in (0.0, 25.0, 50.0))   # headings past the point, away from the target
@@ -41,13 +42,15 @@ class GlobalPath:
     target: tuple                # (x, y)
     heading: float               # yaw after the turn in place (rad, map frame)
     turn: float                  # signed turn in place before the parabola (rad, 0 = none)
-    parabola: Parabola
+    parabola: Parabola | None
     table_s: np.ndarray          # arc-length table (m) ...
     table_xy: np.ndarray         # ... and the map points on it (k, 2), for fast interpolation
     table_yaw: np.ndarray        # robot yaw along the path (rad, unwrapped)
     table_wheel: np.ndarray      # the outer wheel's travel (m) from the start: ds + |dyaw| D/2
     via: tuple | None = None     # (x, y): an intermediate point; the parabola then ends there, and a second one,
                                  # tangent to it, goes on to the target (the tables hold both)
+    order3: Cubic | None = None  # the order-3 curve (eq. 4-7) with a chosen final heading instead of the parabola
+                                 # (then parabola is None)
 
     def s_at_wheel(self, w) -> np.ndarray:
         """Arc length at which the outer wheel has travelled w (inverse of table_wheel)."""
@@ -90,8 +93,15 @@ class GlobalPath:
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         return np.interp(s, self.table_s, self.table_yaw)
 
+    @property
+    def direction(self) -> float:
+        """+1 driving forwards, -1 backwards (along the parabola, or the order-3 curve)."""
+        return (self.parabola or self.order3).direction
+
     def coefficients(self) -> dict:
         """eq. 3-9: A X^2 + B Y^2 + C XY + D X + E Y + F = 0 of the parabola in the map frame."""
+        if self.parabola is None:
+            raise ValueError(f"barrel {self.barrel_id}: an order-3 path has no parabola (eq. 3-9)")
         c, (x0, y0), psi = self.parabola.c, self.start[:2], self.heading
         cs, sn = math.cos(psi), math.sin(psi)
         return {"A": c * cs * cs, "B": c * sn * sn, "C": 2 * c * sn * cs,
@@ -131,6 +141,51 @@ def _build_via(barrel_id, start, via, target, heading, turn, table_step, track_w
     yaw = np.concatenate([first.table_yaw, second.table_yaw[1:] - second.table_yaw[0] + first.table_yaw[-1]])
     return GlobalPath(barrel_id, tuple(start), tuple(target), heading, turn, first.parabola, s, xy, yaw,
                       _wheel_travel(s, yaw, track_width), via=(float(via[0]), float(via[1])))
+
+
+def _build_order3(barrel_id, start, target, heading, turn, final_yaw, table_step, track_width):
+    """The order-3 curve (eq. 4-7) from the start along `heading` to the target, arriving at `final_yaw` (map frame),
+    driven forwards. Raises SingularPath when it does not exist, turns by 90 deg or more, or is tighter than the
+    inner wheel at rest anywhere."""
+    rx, ry = to_robot_frame((start[0], start[1], heading), target)
+    try:
+        cub = Cubic.to(rx, ry, final_yaw - heading)
+    except UnreachableHeading as exc:
+        raise SingularPath(str(exc)) from exc
+    if cub.direction < 0:
+        raise SingularPath("the order-3 curve would be driven backwards")
+    n = max(2, int(math.ceil(cub.length / table_step)) + 1)
+    x = np.linspace(0.0, cub.x_f, 4 * n)
+    slope = 2.0 * cub.c2 * x + 3.0 * cub.c3 * x * x
+    kappa = (2.0 * cub.c2 + 6.0 * cub.c3 * x) / (1.0 + slope**2) ** 1.5
+    if np.abs(kappa).max() > 2.0 / track_width:
+        raise SingularPath("the order-3 curve is tighter than the inner wheel at rest")
+    local = np.column_stack([x, cub.c2 * x * x + cub.c3 * x**3])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(local, axis=0).T))])
+    xy = to_map_frame((start[0], start[1], heading), local)
+    yaw = heading + np.arctan(slope)
+    return GlobalPath(barrel_id, tuple(start), tuple(target), heading, turn, None, s, xy, yaw,
+                      _wheel_travel(s, yaw, track_width), order3=cub)
+
+
+def via_path(barrel_id: int, start, via, target, work_area, margin: float = 0.0, table_step: float = 0.01,
+             track_width: float = RobotParams.track_width) -> GlobalPath | None:
+    """The path through `via` (_build_via) inside the work area of least wheel travel over the turns in place tried:
+    none, or one to face the point or to a heading past it on the far side from the target (the first parabola then
+    arrives turned toward the target). None when no such path exists."""
+    face = math.atan2(via[1] - start[1], via[0] - start[0])
+    toward = math.copysign(1.0, math.remainder(math.atan2(target[1] - via[1], target[0] - via[0]) - face,
+                                               2 * math.pi))
+    turns = {0.0, *(math.remainder(face - toward * d - start[2], 2 * math.pi) for d in VIA_TURNS_RAD)}
+    valid = []
+    for turn in turns:
+        try:
+            path = _build_via(barrel_id, start, via, target, start[2] + turn, turn, table_step, track_width)
+        except SingularPath:
+            continue
+        if _inside(path, work_area, margin):
+            valid.append(path)
+    return min(valid, key=lambda p: float(p.table_wheel[-1]) + abs(p.turn) * track_width / 2.0) if valid else None
 
 
 def via_points(start, target, offsets=VIA_OFFSETS, most: float = VIA_MOST) -> list:
@@ -193,12 +248,13 @@ def path_periods(path: GlobalPath, max_advance: float) -> int:
 
 
 def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, table_step: float = 0.01,
-                 track_width: float = RobotParams.track_width, bows: bool = True, vias: bool = True) -> list:
+                 track_width: float = RobotParams.track_width, bows: bool = True, vias: bool = True,
+                 order3: bool = True) -> list:
     """The paths a barrel can take to its target with the existing commands (a turn in place, then a parabola):
     the thesis's parabola after the smallest turn that makes it valid (3.3), and a turn onto the straight line to
     the target, facing it or backing along it, parabolas after a turn 30 or 60 deg off that line, bowing out to
-    either side, and two tangent parabolas through a point beside the straight way (the thesis's future work:
-    better paths where the parabola is poor).
+    either side, the order-3 curve (eq. 4-7) with a chosen final heading, and two tangent parabolas through a point
+    beside the straight way (the thesis's future work: better paths where the parabola is poor).
     Every one stays inside the work area; empty when none does."""
     out = []
     try:
@@ -225,26 +281,23 @@ def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, 
             continue
         if _inside(path, work_area, margin):
             out.append(path)
+    if order3:
+        # the order-3 curve without a turn, arriving along the straight way's bearing or 30 deg off it (the parabola's
+        # final heading is fixed by its start; this one's is chosen)
+        for off in ORDER3_FINAL_RAD:
+            try:
+                path = _build_order3(barrel_id, start, target, start[2], 0.0, bearing + off, table_step, track_width)
+            except SingularPath:
+                continue
+            if _inside(path, work_area, margin):
+                out.append(path)
     if vias:
         # through an intermediate point beside the straight way: a turn in place to face it (or none), a parabola to
         # it, and one tangent to that on to the target
         for via in via_points(start, target):
-            face = math.atan2(via[1] - start[1], via[0] - start[0])
-            toward = math.copysign(1.0, math.remainder(math.atan2(target[1] - via[1], target[0] - via[0]) - face,
-                                                       2 * math.pi))
-            # no turn, or a turn to face the point or to a heading past it on the far side from the target (the
-            # first parabola then arrives turned toward the target): the one of least wheel travel
-            turns = {0.0, *(math.remainder(face - toward * d - start[2], 2 * math.pi) for d in VIA_TURNS_RAD)}
-            valid = []
-            for turn in turns:
-                try:
-                    path = _build_via(barrel_id, start, via, target, start[2] + turn, turn, table_step, track_width)
-                except SingularPath:
-                    continue
-                if _inside(path, work_area, margin):
-                    valid.append(path)
-            if valid:
-                out.append(min(valid, key=lambda p: float(p.table_wheel[-1]) + abs(p.turn) * track_width / 2.0))
+            path = via_path(barrel_id, start, via, target, work_area, margin, table_step, track_width)
+            if path is not None:
+                out.append(path)
     return out
 
 
@@ -252,7 +305,8 @@ def fastest_path(barrel_id: int, start, target, work_area, max_advance: float, m
                  table_step: float = 0.01, track_width: float = RobotParams.track_width) -> GlobalPath:
     """Of path_options, the one that completes in the fewest periods (then the least wheel travel): chosen by
     completion time, not by rule. NoPath when there is none."""
-    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width, bows=False, vias=False)
+    opts = path_options(barrel_id, start, target, work_area, margin, table_step, track_width, bows=False, vias=False,
+                        order3=False)
     if not opts:
         raise NoPath(f"barrel {barrel_id}: no path from ({start[0]:.2f}, {start[1]:.2f}) to "
                      f"({target[0]:.2f}, {target[1]:.2f}) stays inside the work area (parabola after any turn in "
