@@ -235,3 +235,53 @@ def test_order3_option_is_chosen_by_completion_time_and_validates(monkeypatch):
     monkeypatch.setattr(global_paths, "ORDER3_FINAL_RAD", ())
     without = plan_scenario(sc)
     assert res.plan.makespan < without.plan.makespan
+
+
+def test_periods_alone_equals_the_fastest_paths_periods():
+    """periods_alone (the straight line's bounds, the parabola only where it can win) gives fastest_path's periods
+    on every pair of a generated closure and on an L-shaped (non-convex) work area."""
+    from rsb_experiments.scenes import closure_scene, scenario_of
+    from rsb_lead import formation
+    from rsb_lead.global_paths import NoPath, fastest_path, path_periods, periods_alone
+    sc = scenario_of(closure_scene(10))
+    cfg = config_for(sc)
+    pts = formation.taper_for_scenario(sc, 10)
+    ell = [(0.0, 0.0), (10.0, 0.0), (10.0, 3.0), (3.0, 3.0), (3.0, 10.0), (0.0, 10.0)]
+    cases = [(b.pose, p, sc.world.work_area) for b in sc.barrels for p in pts]
+    cases += [((1.0, 1.0, a), t, ell) for a in (0.0, 1.5, -2.0) for t in ((8.0, 2.0), (1.5, 8.0), (2.0, 2.5))]
+    for start, target, area in cases:
+        try:
+            want = path_periods(fastest_path(1, start, target, area, cfg.max_advance, table_step=0.05), cfg.max_advance)
+        except NoPath:
+            with pytest.raises(NoPath):
+                periods_alone(1, start, target, area, cfg.max_advance, table_step=0.05)
+            continue
+        assert periods_alone(1, start, target, area, cfg.max_advance, table_step=0.05) == want, (start, target)
+
+
+def test_pruned_completion_costs_give_the_same_assignments(monkeypatch):
+    """Above 7 barrels only the pairs that can be within two periods of the least bottleneck are costed exactly:
+    the assignments tried are those of the full N x N matrix (the 20-barrel closure, the 18-device full layout)."""
+    from rsb_experiments.scenes import closure_scene, scenario_of
+    from rsb_lead import planner
+    from rsb_lead.global_paths import NoPath, fastest_path, path_periods
+
+    def full(scenario, cfg, starts, ids, points, gaps, slack):
+        cost = np.full(gaps.shape, np.inf)
+        for a, i in enumerate(ids):
+            for b, p in enumerate(points):
+                try:
+                    cost[a, b] = cfg.period * path_periods(fastest_path(i, starts[i], p, scenario.world.work_area,
+                                                                        cfg.max_advance, table_step=0.05),
+                                                           cfg.max_advance)
+                except NoPath:
+                    pass
+        return cost
+    scenes = [closure_scene(20), closure_scene(18, scale=0.15, layout={"tangent": 40, "downstream_taper": 30})]
+    for doc in scenes:
+        sc = scenario_of(doc)
+        cfg = config_for(sc)
+        pruned = list(planner.target_assignments(sc, cfg))
+        monkeypatch.setattr(planner, "_completion_costs", full)
+        assert list(planner.target_assignments(sc, cfg)) == pruned
+        monkeypatch.undo()

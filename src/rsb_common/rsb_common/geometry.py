@@ -113,6 +113,17 @@ def polygon_is_simple(polygon: Sequence[Sequence[float]]) -> bool:
     return polygon_defect(polygon) is None
 
 
+def polygon_is_convex(polygon: Sequence[Sequence[float]]) -> bool:
+    """A simple polygon whose turns all have one sign (collinear vertices allowed): every segment between two
+    points inside it stays inside."""
+    pts = np.asarray(polygon, dtype=float)
+    if not polygon_is_simple(polygon):
+        return False
+    d = np.roll(pts, -1, axis=0) - pts
+    turn = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
+    return bool((turn >= -1e-12).all() or (turn <= 1e-12).all())
+
+
 def polygon_defect(polygon: Sequence[Sequence[float]]) -> str | None:
     """Why the polygon is not simple, or None."""
     points = [(float(x), float(y)) for x, y in polygon]

@@ -627,3 +627,11 @@ def test_edge_y_required_in_a_shipped_file(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert str(info.value) == f"{path}: goal.lane_closure.edge_y: required key is missing"
+
+
+def test_polygon_is_convex():
+    from rsb_common.geometry import polygon_is_convex
+    assert polygon_is_convex([(0, 0), (4, 0), (4, 3), (0, 3)])
+    assert polygon_is_convex([(0, 0), (2, 0), (4, 0), (4, 3), (0, 3)])        # collinear vertices allowed
+    assert not polygon_is_convex([(0, 0), (10, 0), (10, 3), (3, 3), (3, 10), (0, 10)])
+    assert not polygon_is_convex([(0, 0), (4, 4), (4, 0), (0, 4)])            # not simple

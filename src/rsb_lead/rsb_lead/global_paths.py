@@ -314,6 +314,46 @@ def fastest_path(barrel_id: int, start, target, work_area, max_advance: float, m
     return by_completion(opts, max_advance, track_width)[0]
 
 
+def periods_alone(barrel_id: int, start, target, work_area, max_advance: float, table_step: float = 0.01,
+                  track_width: float = RobotParams.track_width, line_inside: bool | None = None) -> int:
+    """path_periods of fastest_path, without building every option: a straight line after a turn in place takes
+    1 + ceil(d / max_advance) periods and no path takes fewer than ceil(d / max_advance), so when the straight line
+    stays inside the work area only the parabola without a turn can do better (line_inside: whether it does, if the
+    caller knows). Raises NoPath as fastest_path."""
+    d = math.hypot(target[0] - start[0], target[1] - start[1])
+    if d < 1e-3:
+        return 0
+    if line_inside is None:                      # the caller may know it (a convex work area: always)
+        line = np.linspace((start[0], start[1]), (target[0], target[1]), max(2, int(math.ceil(d / 0.05)) + 1))
+        line_inside = bool(points_in_polygon(line, work_area).all())
+    if not line_inside:
+        return path_periods(fastest_path(barrel_id, start, target, work_area, max_advance, 0.0, table_step,
+                                         track_width), max_advance)
+    straight = straight_periods(d, max_advance)
+    rx, ry = to_robot_frame(start, target)
+    if abs(rx) >= 0.05 * d:                      # plan_global_path's singular ratio
+        try:
+            par = Parabola.to(rx, ry)
+        except SingularPath:
+            return straight + 1
+        # its moves advance at most max_advance of arc each: longer by a period than the line, it cannot win
+        if 2.0 * abs(par.c) > 2.0 / track_width or straight_periods(par.length, max_advance) > straight:
+            return straight + 1
+        path = _build(barrel_id, start, target, start[2], 0.0, table_step, track_width)
+        if _inside(path, work_area, 0.0):
+            return min(path_periods(path, max_advance), straight + 1)
+    return straight + 1
+
+
+def straight_periods(d: float, max_advance: float) -> int:
+    """path_periods of the moves along a straight line of length d (each advances max_advance)."""
+    n, s = 0, 0.0
+    while s < d - 1e-9:
+        s = min(d, s + max_advance)
+        n += 1
+    return n
+
+
 def by_completion(opts: list, max_advance: float, track_width: float = RobotParams.track_width) -> list:
     """Path options sorted by the periods they take alone, then by their wheel travel."""
     return sorted(opts, key=lambda p: (path_periods(p, max_advance),

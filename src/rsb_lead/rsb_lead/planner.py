@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from rsb_common.geometry import polygon_is_convex
 from rsb_common.scenario import Scenario
 
 from . import formation
@@ -23,7 +24,15 @@ from .coordination_space import (
     plan_velocities,
     separation,
 )
-from .global_paths import NoPath, by_completion, fastest_path, path_options, path_periods, plan_global_path
+from .global_paths import (
+    NoPath,
+    by_completion,
+    fastest_path,
+    path_options,
+    periods_alone,
+    plan_global_path,
+    straight_periods,
+)
 from .plan_validation import validate
 
 COST_TABLE_STEP = 0.05   # m: the assignment's N x N paths only need their periods, on a coarser table
@@ -69,20 +78,12 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
         return
     points = formation.taper_for_scenario(scenario, len(starts))
     ids = sorted(starts)
-    cost = np.full((len(ids), len(points)), np.inf)
-    for a, i in enumerate(ids):
-        for b, p in enumerate(points):
-            try:
-                path = fastest_path(i, starts[i], p, scenario.world.work_area, cfg.max_advance,
-                                    table_step=COST_TABLE_STEP, track_width=cfg.track_width)
-            except NoPath:
-                continue
-            cost[a, b] = path_periods(path, cfg.max_advance) * cfg.period     # its completion time alone
+    ends = np.array([starts[i][:2] for i in ids], float)
+    gaps = np.linalg.norm(ends[:, None] - np.asarray(points, float)[None], axis=-1)
+    cost = _completion_costs(scenario, cfg, starts, ids, points, gaps, (limit - 1) * cfg.period)
     # Among the assignments with the least bottleneck (in whole periods, as the barrels move), the least total
     # straight-line distance: a matching of least Euclidean length has no two segments crossing (else uncrossing
     # them would shorten it), so the barrels' ways do not cross and none passes behind or through a placed one.
-    ends = np.array([starts[i][:2] for i in ids], float)
-    gaps = np.linalg.norm(ends[:, None] - np.asarray(points, float)[None], axis=-1)
     first = formation.bottleneck_assignment(cost, tie_cost=np.where(np.isfinite(cost), gaps, np.inf))
     bottleneck = float(cost[first, np.arange(len(points))].max())
     yield {ids[first[b]]: tuple(points[b]) for b in range(len(points))}
@@ -114,6 +115,35 @@ def target_assignments(scenario: Scenario, cfg: PlannerConfig, starts: dict | No
             others.append((max(c), sum(c), perm))
     for _, _, perm in sorted(others)[:small_limit]:
         yield {ids[perm[b]]: tuple(points[b]) for b in range(len(points))}
+
+
+def _completion_costs(scenario: Scenario, cfg: PlannerConfig, starts: dict, ids: list, points, gaps: np.ndarray,
+                      slack: float) -> np.ndarray:
+    """cost[a, b] (s): barrel ids[a]'s completion time alone on its fastest path to points[b] (periods_alone),
+    inf where it has none. In a convex work area the straight line after a turn in place is always a path, so
+    1 + ceil(d / max_advance) periods bound every pair from above and ceil(d / max_advance) from below; the bottleneck
+    of the upper bounds bounds the least bottleneck. Above SMALL_TEAM barrels, a pair whose lower bound is beyond that
+    + `slack` (the assignments tried use no such pair) keeps its upper bound, the straight line's time; only the
+    others are costed exactly."""
+    work_area = scenario.world.work_area
+    convex = polygon_is_convex(work_area)
+    straight = np.vectorize(lambda d: straight_periods(d, cfg.max_advance), otypes=[int])(gaps)
+    exact = np.ones(gaps.shape, bool)
+    cost = np.full(gaps.shape, np.inf)
+    if convex and len(ids) > SMALL_TEAM:
+        upper = np.where(gaps < 1e-3, 0, straight + 1) * cfg.period
+        guess = formation.bottleneck_assignment(upper)
+        bound = float(upper[guess, np.arange(len(points))].max())
+        exact = straight * cfg.period <= bound + slack + 1e-9
+        cost = np.where(exact, np.inf, upper)
+    for a, b in zip(*np.nonzero(exact), strict=True):
+        try:
+            cost[a, b] = cfg.period * periods_alone(ids[a], starts[ids[a]], points[b], work_area, cfg.max_advance,
+                                                    table_step=COST_TABLE_STEP, track_width=cfg.track_width,
+                                                    line_inside=True if convex else None)
+        except NoPath:
+            pass
+    return cost
 
 
 WAY_SAMPLES = 12       # points along each straight way the line-of-sight assignment checks
@@ -211,8 +241,8 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     if cfg.mode == "prioritized" and len(starts) <= EXHAUSTIVE_FALLBACK_N:
         passes.append(replace(cfg, mode="exhaustive"))
     plan, least = None, None
-    # the assignments and each one's path options, built once for both passes
-    assignments = list(target_assignments(scenario, cfg, starts))
+    # the assignments (made as they are needed) and each one's path options, built once for both passes
+    assignments = _Lazy(target_assignments(scenario, cfg, starts))
     built: dict = {}
     for mode_cfg in passes:
         for n, targets in enumerate(assignments):
@@ -257,6 +287,24 @@ def plan_scenario(scenario: Scenario, cfg: PlannerConfig | None = None, starts: 
     report = validate(plan, scenario.world.work_area, features=scenario.world.features if features is None
                       else features)
     return PlanResult(plan, targets, elapsed, report)
+
+
+class _Lazy:
+    """An iterable over a generator's items that makes each only when it is first reached, and keeps it."""
+
+    def __init__(self, gen):
+        self._gen, self._items = gen, []
+
+    def __iter__(self):
+        n = 0
+        while True:
+            if n == len(self._items):
+                try:
+                    self._items.append(next(self._gen))
+                except StopIteration:
+                    return
+            yield self._items[n]
+            n += 1
 
 
 def _path_options(scenario: Scenario, cfg: PlannerConfig, starts: dict, targets: dict):
