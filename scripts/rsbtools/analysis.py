@@ -16,17 +16,15 @@ import numpy as np
 
 
 def read_run(bag: Path) -> dict:
-    from rosbags.highlevel import AnyReader
-
     from rsb_common import topics
     from rsb_lead.lead_interfaces import plan_summary, state_summary
     from rsb_msgs.msg import BarrelCommand
 
-    from .bag import typestore
+    from .bag import open_reader
     if not (Path(bag) / "metadata.yaml").exists():
         raise ValueError(f"{bag}: not a complete bag (no metadata.yaml)")
     out = {"times": [], "truth": [], "plan": None, "states": [], "fixes": {}}
-    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
+    with open_reader(Path(bag)) as reader:
         wanted = {topics.GROUND_TRUTH, topics.LEAD_PLAN, topics.LEAD_STATE}
         conns = [c for c in reader.connections if c.topic in wanted or c.topic.startswith(topics.RADIO_PREFIX + "/barrel_")]
         for conn, _, raw in reader.messages(connections=conns):

@@ -1,10 +1,11 @@
 """rosbag2 files with rosbags: the typestore with our rsb_msgs types, bag summaries (`rsb info`)."""
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -64,7 +65,7 @@ class TopicInfo:
 def summarize(bag: Path) -> dict:
     """Topics, types, counts, first/last stamps and duration of a bag (reads every record's header only)."""
     bag = Path(bag)
-    with AnyReader([bag], default_typestore=typestore()) as reader:
+    with open_reader(bag) as reader:
         topics = {c.topic: TopicInfo(c.topic, c.msgtype, 0, None, None) for c in reader.connections}
         for conn, stamp, _ in reader.messages():
             t = topics[conn.topic]
@@ -89,3 +90,75 @@ def format_summary(s: dict) -> str:
         rate = f"{t.rate_hz:8.2f}" if t.rate_hz is not None else "       -"
         lines.append(f"{t.name:<{width}}  {t.type:<{twidth}}  {t.count:>7}  {rate}")
     return "\n".join(lines)
+
+
+@contextmanager
+def open_reader(bag: Path):
+    """rosbags' AnyReader of the bag, open; a bag it cannot open (cut short) raises DamagedBag in one line."""
+    reader = AnyReader([Path(bag)], default_typestore=typestore())
+    try:
+        reader.open()
+    except AnyReaderError as exc:
+        raise open_error(Path(bag), exc) from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+class DamagedBag(ValueError):
+    """A bag that cannot be opened (a crash or a full disk cut it short): the message says what and what to do."""
+
+
+def open_error(bag: Path, exc: Exception) -> DamagedBag:
+    """The one-line error for a bag rosbags cannot open."""
+    hint = (f"; `rsb bag recover {bag} OUT` rewrites its readable records into a new bag"
+            if any(Path(bag).glob("*.mcap")) else "")
+    return DamagedBag(f"{bag}: the bag cannot be read ({exc}){hint}")
+
+
+def recover(src: Path, dst: Path) -> dict:
+    """Rewrite every complete record of an MCAP bag cut short into a new bag at dst, as `mcap recover` does: the
+    schemas, channels (with their QoS) and messages, in file order, up to the first incomplete record. Returns
+    {'messages', 'topics', 'stopped'}: stopped names where and why the reading ended (None: the whole file)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.metadata import parse_qos
+
+    src, dst = Path(src), Path(dst)
+    files = sorted(src.glob("*.mcap"))
+    if not files:
+        raise DamagedBag(f"{src}: no .mcap file to recover (only MCAP bags can be recovered)")
+    if dst.exists():
+        raise DamagedBag(f"{dst}: already exists (recover writes a new bag)")
+    ts = typestore()
+    writer = Writer(dst, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    count, stopped = 0, None
+    try:
+        for f in files:
+            schemas, channels, conns = {}, {}, {}
+            with f.open("rb") as fh:
+                try:
+                    for rec in StreamReader(fh).records:
+                        if isinstance(rec, Schema):
+                            schemas[rec.id] = rec
+                        elif isinstance(rec, Channel):
+                            channels[rec.id] = rec
+                        elif isinstance(rec, Message):
+                            conn = conns.get(rec.channel_id)
+                            if conn is None:
+                                ch = channels[rec.channel_id]
+                                qos = parse_qos(ch.metadata.get("offered_qos_profiles", "")) \
+                                    if ch.metadata.get("offered_qos_profiles") else []
+                                conn = conns[rec.channel_id] = writer.add_connection(
+                                    ch.topic, schemas[ch.schema_id].name, typestore=ts, offered_qos_profiles=qos)
+                            writer.write(conn, rec.log_time, rec.data)
+                            count += 1
+                except (McapError, EOFError, ValueError, KeyError) as exc:
+                    stopped = f"{f.name} at byte {fh.tell()}: {type(exc).__name__}: {exc}"
+    finally:
+        writer.close()
+    return {"messages": count, "topics": len({c.topic for c in writer.connections}), "stopped": stopped}

@@ -105,6 +105,13 @@ def _parser() -> argparse.ArgumentParser:
     ld.add_argument("action", choices=("deploy", "retrieve", "stop", "resume"))
     ld.add_argument("--domain-id", type=int, required=True, help="the run's ROS_DOMAIN_ID (rsb run prints it)")
 
+    bg = sub.add_parser("bag", help="bag tools: recover a bag cut short (a crash, a full disk)")
+    bgs = bg.add_subparsers(dest="bag_command", required=True, metavar="ACTION")
+    rc = bgs.add_parser("recover", help="rewrite every readable record of an MCAP bag into a new bag (as `mcap "
+                                        "recover` does)")
+    rc.add_argument("input", help="the damaged bag folder")
+    rc.add_argument("output", help="the new bag folder (must not exist)")
+
     an = sub.add_parser("analyze", help="the field test's figures from a bag (thesis 6.3), with the Fig. 6-6 plot")
     an.add_argument("bag")
     an.add_argument("--json", default=None, help="write the figures to this JSON file")
@@ -205,7 +212,25 @@ def _info(args) -> int:
     if not (bag / "metadata.yaml").exists():
         print(f"rsb info: error: {bag}: not a rosbag2 directory (no metadata.yaml)", file=sys.stderr)
         return 1
-    print(format_summary(summarize(bag)))
+    try:
+        print(format_summary(summarize(bag)))
+    except ValueError as exc:                    # bag.DamagedBag: a bag cut short
+        print(f"rsb info: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _bag(args) -> int:
+    from pathlib import Path
+
+    from .bag import DamagedBag, recover
+    try:
+        res = recover(Path(args.input), Path(args.output))
+    except (DamagedBag, OSError) as exc:
+        print(f"rsb bag recover: error: {exc}", file=sys.stderr)
+        return 1
+    end = f"; reading stopped at {res['stopped']}" if res["stopped"] else "; the whole file was readable"
+    print(f"{args.output}: {res['messages']} messages on {res['topics']} topics recovered from {args.input}{end}")
     return 0
 
 
@@ -253,6 +278,8 @@ def main(argv) -> int:
     if args.command == "campaign":
         from .fieldtest import main_campaign
         return main_campaign(args)
+    if args.command == "bag":
+        return _bag(args)
     if args.command == "analyze":
         from .analysis import main_analyze
         return main_analyze(args)

@@ -4,9 +4,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from rosbags.highlevel import AnyReader
-
-from .bag import typestore
+from .bag import open_reader
 from .msgtypes import message_class
 
 
@@ -28,7 +26,7 @@ def play(bag: Path, rate: float = 1.0, topics_filter=None, log=print, context=No
     if not rate > 0:
         raise ValueError(f"--rate must be > 0, got {rate}")
     counts = {}
-    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
+    with open_reader(Path(bag)) as reader:
         conns = [c for c in reader.connections if topics_filter is None or c.topic in topics_filter]
         node = Node("rsb_player", context=context)
         pubs = {}
