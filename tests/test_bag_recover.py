@@ -1,4 +1,4 @@
-"""A bag cut short (a crash, a full disk): `rsb info` and `rsb analyze` say what is wrong in one line, and `rsb bag
+"""A bag cut short (a crash, a full disk): `rsb info`, `analyze` and `play` say what is wrong in one line, and `rsb bag
 recover` rewrites every readable record into a valid bag."""
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def test_truncated_bag_gets_a_one_line_error_and_recovers(tmp_path):
     mcap = next(cut.glob("*.mcap"))
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 2])                       # cut to half its size
-    for cmd in (("info", cut), ("analyze", cut)):
+    for cmd in (("info", cut), ("analyze", cut), ("play", cut)):
         proc = rsb(*cmd)
         assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
         lines = proc.stderr.strip().splitlines()
