@@ -285,3 +285,17 @@ def test_pruned_completion_costs_give_the_same_assignments(monkeypatch):
         monkeypatch.setattr(planner, "_completion_costs", full)
         assert list(planner.target_assignments(sc, cfg)) == pruned
         monkeypatch.undo()
+
+
+def test_visible_past_one_is_visible_beams_behind_with_one_occluder():
+    """The single-occluder count (used by the line-of-sight assignment and the planner's blame) is
+    visible_beams_behind's, on random spans including ones the laser does not hit (lo > hi)."""
+    from rsb_lead.coordination_space import visible_beams_behind, visible_past_one
+    rng = np.random.default_rng(5)
+    lo = rng.integers(0, 40, (50, 6))
+    hi = lo + rng.integers(-3, 12, (50, 6))
+    olo = rng.integers(0, 40, (50, 6))
+    ohi = olo + rng.integers(-3, 12, (50, 6))
+    target = (lo, hi, rng.uniform(1, 20, (50, 6)))
+    occ = (olo, ohi, rng.uniform(1, 20, (50, 6)))
+    assert np.array_equal(visible_past_one(target, occ), visible_beams_behind(target, [occ]))

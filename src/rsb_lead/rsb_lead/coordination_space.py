@@ -115,6 +115,16 @@ def interval_visible_beams(cfg: PlannerConfig, target, occluders, occluder_radiu
     return visible_beams_behind(beam_span(cfg, target), [beam_span(cfg, occ, occluder_radius) for occ in occluders])
 
 
+def visible_past_one(target_span, occluder_span) -> np.ndarray:
+    """visible_beams_behind(target_span, [occluder_span]) for one occluder, by broadcasting alone (no sort): the
+    target's beams less those the occluder blocks where it is nearer. Many occluders at once along an axis of
+    their own give each one's count separately."""
+    lo, hi, rng = target_span
+    olo, ohi, orng = occluder_span
+    over = np.where(orng < rng, (np.minimum(hi, ohi) - np.maximum(lo, olo) + 1).clip(min=0), 0)
+    return np.maximum(hi - lo + 1, 0) - over
+
+
 def visible_beams_behind(target_span, occluder_spans) -> np.ndarray:
     """interval_visible_beams from beam spans already computed (beam_span of the target, and of each occluder)."""
     lo, hi, rng = target_span

@@ -23,6 +23,7 @@ from .coordination_space import (
     executable_bound,
     plan_velocities,
     separation,
+    visible_past_one,
 )
 from .global_paths import (
     NoPath,
@@ -161,9 +162,8 @@ def line_of_sight_assignment(starts: np.ndarray, points: np.ndarray, cost: np.nd
     occluders = np.vstack([starts, points])                                                   # (n + m, 2)
     olo, ohi, orng = beam_span(cfg, occluders, cfg.radius + cfg.occlusion_margin)
     # hides[a, b, o]: occluder o alone leaves some point of way a -> b fewer than `need` beams
-    over = (np.minimum(hi[..., None], ohi) - np.maximum(lo[..., None], olo) + 1).clip(min=0)
-    over = np.where(orng < rng[..., None], over, 0)
-    hides = ((hi - lo + 1)[..., None] - over < need).any(axis=2)                              # (n, m, n + m)
+    seen = visible_past_one((lo[..., None], hi[..., None], rng[..., None]), (olo, ohi, orng))
+    hides = (seen < need).any(axis=2)                                                          # (n, m, n + m)
     # or stands in it: closer than the separation to a point past the way's start
     near = np.linalg.norm(way[:, :, 1:, None, :] - occluders, axis=-1) < separation(cfg)
     hides |= near.any(axis=2)

@@ -35,6 +35,7 @@ from .coordination_space import (
     interval_visible_beams,
     separation,
     visible_beams_behind,
+    visible_past_one,
 )
 from .global_paths import by_completion, path_periods
 
@@ -183,8 +184,7 @@ class _Team:
                 lo, hi, rng = (a[hidden] for a in mine)                                   # (C', Q)
                 olo, ohi, orng = (np.stack([np.broadcast_to(sp[n], lo.shape[1:]) for sp in occ_spans])[:, None]
                                   for n in range(3))                                      # (J, 1, Q)
-                over = np.where(orng < rng, (np.minimum(hi, ohi) - np.maximum(lo, olo) + 1).clip(min=0), 0)
-                alone = (np.maximum(hi - lo + 1, 0) - over < self.need).any(axis=(1, 2))    # (J,): one hides it
+                alone = (visible_past_one((lo, hi, rng), (olo, ohi, orng)) < self.need).any(axis=(1, 2))  # (J,)
                 for j in np.asarray(nb)[alone]:
                     blame[int(j)] = blame.get(int(j), 0) + 1
             ok &= ~hidden
