@@ -100,7 +100,10 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     assert proc.returncode == 0, err
     events = [m for _, _, m in bag_messages(bag, topics.SIM_EVENTS)]
     kinds = [(e.kind, list(e.barrel_ids)) for e in events]
-    assert (SimEvent.FAULT_INJECTED, [2]) in kinds and (SimEvent.CONTACT, [1, 2]) in kinds
+    recorder_log = (tmp_path / "bag.logs" / "rsb_recorder.log").read_text()
+    sim_log = (tmp_path / "bag.logs" / "sim_node.log").read_text()
+    assert (SimEvent.FAULT_INJECTED, [2]) in kinds and (SimEvent.CONTACT, [1, 2]) in kinds, (
+        kinds, recorder_log[-2000:], sim_log[-2000:])
     statuses = [m.last_accepted_seq for _, _, m in bag_messages(bag, topics.barrel_topic(2, "status"))]
     assert max(statuses) == 1                                    # seq 2 and 3 were dropped by the radio
     diags = [kv for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status if st.name == "sim"

@@ -66,5 +66,17 @@
         </builtin>
       </rtps>
     </participant>
+
+    <!-- Every writer announces unacknowledged data every 100 ms (the default is 3 s): a reliable sample lost
+         on a loaded host (a full shared-memory port) is repaired within 0.1 s, and a stopping node's last
+         messages are acknowledged quickly (rsb_common.ros_adapter.flush_reliable). -->
+    <data_writer profile_name="rsb_default_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>100000000</nanosec>
+        </heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

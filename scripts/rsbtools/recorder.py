@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import rclpy
@@ -28,6 +29,8 @@ from .msgtypes import message_class
 NODE_NAME = "rsb_recorder"
 READY_SERVICE = f"/{NODE_NAME}/ready"
 RECORD_DEPTH = 1000   # deep queues: the writer must never be the reason a message is lost
+DRAIN_IDLE = 0.2      # s: on stop, the queues count as drained once nothing has arrived for this long
+DRAIN_LIMIT = 20.0    # s: the longest a stop drains (scripts/rsb run waits DRAIN_LIMIT + 10 s before SIGTERM)
 
 
 class Recorder(Node):
@@ -60,6 +63,28 @@ class Recorder(Node):
         self.writer.write(conn, self.get_clock().now().nanoseconds, bytes(raw))
         self.counts[conn.topic] += 1
 
+    def drain(self) -> int:
+        """Take and write what is still queued (a lock-step run can outpace the recorder by seconds; the run stops
+        every publisher before the recorder, so the queues only empty). Returns the messages written."""
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        start = sum(self.counts.values())
+        now = last_write = time.monotonic()
+        deadline = now + DRAIN_LIMIT
+        try:
+            while now < deadline and now - last_write < DRAIN_IDLE:
+                before = sum(self.counts.values())
+                executor.spin_once(timeout_sec=DRAIN_IDLE / 4)
+                now = time.monotonic()
+                if sum(self.counts.values()) != before:
+                    last_write = now
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0)
+        return sum(self.counts.values()) - start
+
     def close(self) -> None:
         self.writer.close()
         total = sum(self.counts.values())
@@ -82,6 +107,9 @@ def main(argv=None) -> int:
         rec = Recorder(args.bag, topics.topic_table(scenario.barrel_ids()), args.storage)
         try:
             spin_until_signalled(rec, stop)  # a signal never cuts a bag write off halfway
+            late = rec.drain()
+            if late:
+                print(f"drained {late} queued messages after the stop signal", flush=True)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass  # a second signal
         finally:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from . import paths, rosenv
 from .procs import Child, stop_all
-from .recorder import READY_SERVICE
+from .recorder import DRAIN_LIMIT, READY_SERVICE
 from .runend import ABSOLUTE_LIMIT_S, RunEnd
 
 STARTUP_TIMEOUT = 90.0     # s wall, for every node and the recorder to appear in the graph
@@ -305,7 +305,7 @@ class Supervisor:
                   ["rsb_recorder"]]
         for g in groups:
             self.result.endings.update(stop_all([by_name[n] for n in g if n in by_name],
-                                                sigint_wait=10.0 if g == ["rsb_recorder"] else 5.0))
+                                                sigint_wait=DRAIN_LIMIT + 10.0 if g == ["rsb_recorder"] else 5.0))
         self.result.returncodes = {c.name: c.proc.returncode for c in self.children}
         if self.context is not None:
             rclpy.try_shutdown(context=self.context)

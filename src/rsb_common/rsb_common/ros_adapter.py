@@ -115,6 +115,28 @@ def spin_until_signalled(node, stop: StopSignals, period: float = 0.1) -> None:
         executor.shutdown(timeout_sec=0)
 
 
+FLUSH_TIMEOUT = 2.0   # s: the longest a stopping node waits for its reliable messages to be acknowledged
+
+
+def flush_reliable(node, timeout: float = FLUSH_TIMEOUT) -> list[str]:
+    """Wait until every reliable publisher's messages are acknowledged by its matched readers (at most `timeout` s in
+    all): a message published just before a stop (an event, a last status) must not die with the process before a
+    lost packet of it is repaired. Returns the topics still unacknowledged."""
+    import time
+
+    from rclpy.duration import Duration
+    from rclpy.qos import ReliabilityPolicy
+
+    deadline, late = time.monotonic() + timeout, []
+    for pub in list(node.publishers):
+        if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+            continue
+        left = deadline - time.monotonic()
+        if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            late.append(pub.topic_name)
+    return late
+
+
 def run_node(make_node, args=None, name: str = "rsb") -> int:
     """Standard main(): init, build the node, spin until SIGINT/SIGTERM, destroy it and shut down cleanly."""
     import sys
@@ -146,12 +168,19 @@ def run_node(make_node, args=None, name: str = "rsb") -> int:
         print(f"[{name}] stopping", file=sys.stderr, flush=True)
         if node is not None:
             try:
+                late = flush_reliable(node)
+                if late:
+                    print(f"[{name}] unacknowledged at exit after {FLUSH_TIMEOUT:g} s: {', '.join(late)}",
+                          file=sys.stderr, flush=True)
+            except Exception as exc:  # noqa: BLE001 - best effort at exit
+                print(f"[{name}] flush at exit failed: {exc}", file=sys.stderr, flush=True)
+            try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - best effort at exit
                 pass
         t1 = time.monotonic()
         rclpy.try_shutdown()
-        print(f"[{name}] stopped: node destroyed in {t1 - t0:.2f} s, rclpy shut down in {time.monotonic() - t1:.2f} s",
+        print(f"[{name}] stopped: flushed and destroyed in {t1 - t0:.2f} s, rclpy shut down in {time.monotonic() - t1:.2f} s",
               file=sys.stderr, flush=True)
     sys.stdout.flush()
     return code
