@@ -79,3 +79,57 @@ def bag_messages(bag, topic_prefix=""):
         conns = [c for c in reader.connections if c.topic.startswith(topic_prefix)]
         for conn, stamp, raw in reader.messages(connections=conns):
             yield conn.topic, stamp, reader.deserialize(raw, conn.msgtype)
+
+
+OPERATOR_WAIT = 300.0   # s wall at most for any one event (identification and planning under load)
+
+
+class Operator:
+    """An rclpy node on the run's domain: the Deploy action client, the latest LeadState and barrel statuses."""
+
+    def __init__(self, domain_id: int, barrels: int):
+        import rclpy
+        from rclpy.action import ActionClient
+        from rclpy.executors import SingleThreadedExecutor
+
+        from rsb_common import topics
+        from rsb_common.ros_adapter import qos_profile
+        from rsb_msgs.action import Deploy
+        from rsb_msgs.msg import BarrelStatus, LeadState
+
+        self.Deploy = Deploy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node("deploy_probe", context=self.ctx)
+        self.client = ActionClient(self.node, Deploy, topics.LEAD_DEPLOY_ACTION)
+        self.state, self.status, self.feedback = None, {}, []
+        self.node.create_subscription(LeadState, topics.LEAD_STATE, lambda m: setattr(self, "state", m),
+                                      qos_profile("latched"))
+        for i in range(1, barrels + 1):
+            self.node.create_subscription(BarrelStatus, topics.barrel_topic(i, "status"),
+                                          lambda m: self.status.__setitem__(m.barrel_id, m), qos_profile("reliable"))
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+
+    def spin_until(self, cond, timeout=OPERATOR_WAIT) -> bool:
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                return False
+            self.ex.spin_once(timeout_sec=0.05)
+        return True
+
+    def send(self, goal):
+        fut = self.client.send_goal_async(goal, feedback_callback=lambda m: self.feedback.append(m.feedback))
+        assert self.spin_until(fut.done, 60.0), "no answer to the goal request"
+        return fut.result()
+
+    def result(self, handle):
+        fut = handle.get_result_async()
+        assert self.spin_until(fut.done), "no result"
+        return fut.result()
+
+    def close(self):
+        import rclpy
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)

@@ -53,7 +53,7 @@ def test_barrel_node_moves_one_barrel_through_the_graph(tmp_path, ros_domain, rc
     from geometry_msgs.msg import PoseArray
     from rosgraph_msgs.msg import Clock
 
-    from rsb_common.integrity import seal_command, seal_heartbeat
+    from rsb_common.integrity import load_key, new_key_file, seal_command, seal_heartbeat
     from rsb_common.ros_adapter import qos_profile
     from rsb_common.scenario import load_scenario
     from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat
@@ -67,8 +67,10 @@ def test_barrel_node_moves_one_barrel_through_the_graph(tmp_path, ros_domain, rc
                "-p", f"scenario:={paths.DEFAULT_SCENARIO}", "-p", "barrel_count:=1",
                *(a for f in fields(OdometryErrors) if f.name != "seed" for a in ("-p", f"odometry.{f.name}:=0.0"))),
         _start(tmp_path, ros_domain, "barrel", "barrel_node", "--params-file", paths.SRC / "rsb_barrel/config/barrel.yaml",
-               "-p", "barrel_id:=1", "-p", "use_sim_time:=true", "-p", f"scheme:={scheme}"),
+               "-p", "barrel_id:=1", "-p", "use_sim_time:=true", "-p", f"scheme:={scheme}",
+               "-p", f"key_file:={new_key_file(tmp_path / 'radio.key')}"),
     ]
+    key, session = load_key(tmp_path / "radio.key"), time.time_ns()
     node = rclpy.create_node("test_lead", context=rclpy_context)
     ex = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(node)
@@ -85,7 +87,7 @@ def test_barrel_node_moves_one_barrel_through_the_graph(tmp_path, ros_domain, rc
 
     def heartbeat():
         counter[0] += 1
-        hb_pub.publish(seal_heartbeat(Heartbeat(counter=counter[0], run_enable=True)))
+        hb_pub.publish(seal_heartbeat(Heartbeat(session=session, counter=counter[0], run_enable=True), key))
     node.create_timer(0.1, heartbeat)
 
     def spin_until(cond, timeout):
@@ -98,12 +100,13 @@ def test_barrel_node_moves_one_barrel_through_the_graph(tmp_path, ros_domain, rc
     try:
         assert spin_until(lambda: seen["status"] is not None and seen["truth"] is not None
                           and cmd_pub.get_subscription_count() > 0 and seen["clock"] > 1.0, 60), seen
-        cmd = BarrelCommand(barrel_id=1, seq=1, mode=BarrelCommand.MODE_MOVE, duration=5.0, use_waypoint_yaw=False,
+        cmd = BarrelCommand(barrel_id=1, session=session, barrel_boot=seen["status"].boot_id, seq=1,
+                            mode=BarrelCommand.MODE_MOVE, duration=5.0, use_waypoint_yaw=False,
                             time_law=SCHEME_LAW[scheme])         # each scheme under its own law, as the lead sends
         cmd.header.frame_id = topics.MAP_FRAME
         cmd.measured_pose.x, cmd.measured_pose.y, cmd.measured_pose.yaw = x0, y0, yaw0
         cmd.waypoint.x, cmd.waypoint.y = goal
-        assert publish_until(lambda: cmd_pub.publish(seal_command(cmd)), lambda: seen["status"].last_accepted_seq == 1,
+        assert publish_until(lambda: cmd_pub.publish(seal_command(cmd, key)), lambda: seen["status"].last_accepted_seq == 1,
                              spin_until), seen["status"]      # a duplicate is rejected: it moves once
         t_cmd = seen["clock"]                      # accepted by now: the move ends 5 s after at the latest
         assert spin_until(lambda: seen["clock"] > t_cmd + 6.5, 30), seen["clock"]

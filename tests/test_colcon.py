@@ -121,7 +121,7 @@ def test_installed_nodes_join_a_graph(workspace, tmp_path, ros_domain, rclpy_con
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import LaserScan
 
-    from rsb_common import topics
+    from rsb_common import integrity, topics
     from rsb_common.ros_adapter import qos_profile
     from rsb_common.scenario import load_scenario
     from rsb_msgs.msg import Heartbeat
@@ -141,6 +141,7 @@ def test_installed_nodes_join_a_graph(workspace, tmp_path, ros_domain, rclpy_con
     scenario = workspace / "src" / "rsb" / "scenarios" / "default.yaml"
     n = len(load_scenario(scenario).barrel_ids())
     share = {p: install / p / "share" / p / "config" for p in ("rsb_sim", "rsb_lead")}
+    key = integrity.new_key_file(tmp_path / "radio.key")
     commands = {
         "sim_node": [install / "rsb_sim" / "lib" / "rsb_sim" / "sim_node", "--ros-args",
                      "--params-file", share["rsb_sim"] / "sim.yaml",
@@ -148,7 +149,7 @@ def test_installed_nodes_join_a_graph(workspace, tmp_path, ros_domain, rclpy_con
         "lead_node": [install / "rsb_lead" / "lib" / "rsb_lead" / "lead_node", "--ros-args",
                       "--params-file", share["rsb_lead"] / "lead.yaml",
                       "-p", f"scenario:={scenario}", "-p", f"barrel_count:={n}", "-p", "use_sim_time:=true",
-                      "-p", "autostart:=false"],
+                      "-p", "autostart:=false", "-p", f"key_file:={key}"],
     }
     node = rclpy.create_node("colcon_probe", context=rclpy_context)
     got = {topics.SCAN: 0, topics.HEARTBEAT: 0}

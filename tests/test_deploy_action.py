@@ -10,7 +10,6 @@ import math
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -21,7 +20,7 @@ from rsb_lead.lead_interfaces import PHASE_CODES, phase_name
 from rsb_msgs.msg import BarrelStatus, LeadState
 
 from conftest import REPO, RSB, pids_alive
-from runhelpers import bag_messages, start_run, wait_for_json
+from runhelpers import Operator, bag_messages, start_run, wait_for_json
 
 pytestmark = pytest.mark.graph
 
@@ -32,55 +31,6 @@ RTF = 1.0
 
 def _stamp(s) -> float:
     return s.sec + 1e-9 * s.nanosec
-
-
-class Operator:
-    """An rclpy node on the run's domain: the Deploy action client, the latest LeadState and barrel statuses."""
-
-    def __init__(self, domain_id: int):
-        import rclpy
-        from rclpy.action import ActionClient
-        from rclpy.executors import SingleThreadedExecutor
-
-        from rsb_common.ros_adapter import qos_profile
-        from rsb_msgs.action import Deploy
-
-        self.Deploy = Deploy
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = rclpy.create_node("deploy_probe", context=self.ctx)
-        self.client = ActionClient(self.node, Deploy, topics.LEAD_DEPLOY_ACTION)
-        self.state, self.status, self.feedback = None, {}, []
-        self.node.create_subscription(LeadState, topics.LEAD_STATE, lambda m: setattr(self, "state", m),
-                                      qos_profile("latched"))
-        for i in range(1, BARRELS + 1):
-            self.node.create_subscription(BarrelStatus, topics.barrel_topic(i, "status"),
-                                          lambda m: self.status.__setitem__(m.barrel_id, m), qos_profile("reliable"))
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-
-    def spin_until(self, cond, timeout=WAIT) -> bool:
-        end = time.monotonic() + timeout
-        while not cond():
-            if time.monotonic() > end:
-                return False
-            self.ex.spin_once(timeout_sec=0.05)
-        return True
-
-    def send(self, goal):
-        fut = self.client.send_goal_async(goal, feedback_callback=lambda m: self.feedback.append(m.feedback))
-        assert self.spin_until(fut.done, 60.0), "no answer to the goal request"
-        return fut.result()
-
-    def result(self, handle):
-        fut = handle.get_result_async()
-        assert self.spin_until(fut.done), "no result"
-        return fut.result()
-
-    def close(self):
-        import rclpy
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +48,7 @@ def graph(tmp_path_factory, ros_domain):
                      scenario=REPO / "scenarios" / "lane_closure_field_test.yaml")
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"])
+    op = Operator(info["domain_id"], BARRELS)
     out = {"bag": bag, "pids": list(info["pids"].values())}
     try:
         assert op.client.wait_for_server(timeout_sec=60.0), "no /lead/deploy action server"

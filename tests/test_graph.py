@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import stat
 import subprocess
 import sys
 import threading
@@ -146,18 +147,29 @@ def test_every_topic_recorded_at_its_rate(recorded):
 
 
 def test_custom_messages_decode_and_make_sense(recorded):
+    """Every radio message is intact and authentic under the run's own key (fresh, mode 0600, beside the bag);
+    one lead session throughout; commands name the boot id their barrel reports."""
     bag = recorded["bag"]
-    counters, acked = [], {}
+    key_file = bag.parent / "bag.logs" / "radio.key"
+    assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+    key = integrity.load_key(key_file)
+    counters, acked, sessions, boots, named = [], {}, set(), {}, {}
     for topic, _, msg in bag_messages(bag):
         if topic == topics.HEARTBEAT:
-            assert integrity.heartbeat_intact(msg) and msg.run_enable
+            assert integrity.heartbeat_intact(msg) and integrity.heartbeat_authentic(msg, key) and msg.run_enable
             counters.append(msg.counter)
+            sessions.add(msg.session)
         elif topic.endswith("/command"):
-            assert integrity.command_intact(msg)
+            assert integrity.command_intact(msg) and integrity.command_authentic(msg, key)
             assert topic.removeprefix(topics.RADIO_PREFIX) == topics.barrel_topic(msg.barrel_id, "command")
             assert msg.seq >= 1
+            sessions.add(msg.session)
+            named.setdefault(msg.barrel_id, set()).add(msg.barrel_boot)
         elif topic.endswith("/status"):
             assert topic == topics.barrel_topic(msg.barrel_id, "status")
+            assert integrity.status_authentic(msg, key)
+            assert msg.auth_rejected == msg.commands_rejected == msg.heartbeats_rejected == 0
+            boots.setdefault(msg.barrel_id, set()).add(msg.boot_id)
             assert msg.fault_flags == 0, (topic, msg.fault_flags)
             acked[msg.barrel_id] = max(acked.get(msg.barrel_id, 0), msg.last_accepted_seq)
         elif topic.endswith("/wheel_state"):
@@ -166,6 +178,8 @@ def test_custom_messages_decode_and_make_sense(recorded):
         elif topic.endswith("/wheel_cmd"):
             assert -15 <= msg.left <= 15 and -15 <= msg.right <= 15
     assert counters == sorted(counters) and len(set(counters)) == len(counters) > 30
+    assert len(sessions) == 1 and 0 not in sessions
+    assert all(len(b) == 1 for b in boots.values()) and all(named[i] <= boots[i] for i in named), (named, boots)
     assert acked[1] == 1                                     # barrel 1 acknowledged its identification nudge
     assert all(acked[i] <= 1 for i in acked)                 # one barrel at a time
 

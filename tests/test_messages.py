@@ -23,15 +23,18 @@ from rsb_msgs.msg import (
 from rsb_msgs.msg import Plan as PlanMsg
 from rsbtools.bag import msg_dir, typestore
 
+KEY = bytes(range(32))
+
 
 def _command(**kw) -> BarrelCommand:
-    cmd = BarrelCommand(barrel_id=3, seq=42, mode=BarrelCommand.MODE_MOVE, duration=5.0, use_waypoint_yaw=True)
+    cmd = BarrelCommand(barrel_id=3, session=1_765_000_000_123_456_789, barrel_boot=0xDEAD_BEEF_0000_0001, seq=42,
+                        mode=BarrelCommand.MODE_MOVE, duration=5.0, use_waypoint_yaw=True)
     cmd.header.stamp.sec, cmd.header.stamp.nanosec, cmd.header.frame_id = 12, 500_000_000, "map"
     cmd.measured_pose = PlanarPose(x=1.5, y=-2.25, yaw=0.3)
     cmd.waypoint = PlanarPose(x=2.5, y=-1.25, yaw=1.1)
     for k, v in kw.items():
         setattr(cmd, k, v)
-    return integrity.seal_command(cmd)
+    return integrity.seal_command(cmd, KEY)
 
 
 def _status() -> BarrelStatus:
@@ -40,7 +43,8 @@ def _status() -> BarrelStatus:
                      state=BarrelStatus.STATE_FAULT,
                      fault_flags=BarrelStatus.FAULT_DISCREPANCY | BarrelStatus.FAULT_HEARTBEAT_LOST)
     s.odom_pose = PlanarPose(x=-3.0, y=4.0, yaw=-math.pi / 2)
-    return s
+    s.boot_id, s.session, s.commands_rejected, s.heartbeats_rejected, s.auth_rejected = 99, 12345, 7, 3, 4
+    return integrity.seal_status(s, KEY)
 
 
 def _lead_state() -> LeadState:
@@ -77,7 +81,7 @@ def _plan() -> PlanMsg:
 
 
 def _samples():
-    hb = integrity.seal_heartbeat(Heartbeat(counter=77, run_enable=True))
+    hb = integrity.seal_heartbeat(Heartbeat(session=5, counter=77, run_enable=True), KEY)
     ws = WheelState(barrel_id=2, left_counts=-1234, right_counts=98765, counts_per_revolution=2000,
                     left_angle=-3.877, right_angle=310.27)
     return [_command(), _status(), hb, WheelCommand(barrel_id=5, left=-15, right=15), ws, _lead_state(), _plan()]
@@ -156,3 +160,85 @@ def test_heartbeat_crc_covers_counter_and_enable():
         for k, v in change.items():
             setattr(other, k, v)
         assert not integrity.heartbeat_intact(other)
+
+
+# -- the HMAC covers every field, found from the message definitions (a field added later is covered or this fails)
+def _leaves(msg, prefix=""):
+    """(dotted path, ROS type) of every scalar field of a message, nested messages walked."""
+    for name, kind in msg.get_fields_and_field_types().items():
+        value = getattr(msg, name)
+        if hasattr(value, "get_fields_and_field_types"):
+            yield from _leaves(value, f"{prefix}{name}.")
+        else:
+            yield f"{prefix}{name}", kind
+
+
+def _changed(value, kind):
+    if kind == "boolean":
+        return not value
+    if kind == "string":
+        return value + "x"
+    if kind in ("double", "float"):
+        return value + 0.5
+    if kind.startswith("uint8["):
+        return [int(value[0]) ^ 1, *map(int, value[1:])]
+    limit = {"uint8": 255, "uint16": 65535, "uint32": 2**32 - 1, "int32": 2**31 - 1, "uint64": 2**64 - 1}[kind]
+    return value + 1 if value < limit else value - 1
+
+
+def _set(msg, path, value):
+    *parents, attr = path.split(".")
+    for p in parents:
+        msg = getattr(msg, p)
+    setattr(msg, attr, value)
+
+
+def _get(msg, path):
+    for p in path.split("."):
+        msg = getattr(msg, p)
+    return msg
+
+
+AUTHENTICATED = [(_command, integrity.command_authentic, integrity.command_intact),
+                 (lambda: integrity.seal_heartbeat(Heartbeat(session=5, counter=77, run_enable=True), KEY),
+                  integrity.heartbeat_authentic, integrity.heartbeat_intact),
+                 (_status, integrity.status_authentic, None)]
+
+
+@pytest.mark.parametrize("make,authentic,intact", AUTHENTICATED, ids=["BarrelCommand", "Heartbeat", "BarrelStatus"])
+def test_mac_covers_every_field_and_crc_every_field_but_the_mac(make, authentic, intact):
+    msg = make()
+    assert authentic(msg, KEY) and not authentic(msg, bytes(32))
+    leaves = list(_leaves(msg))
+    assert ("mac", "uint8[16]") in leaves and len(leaves) > 5
+    for path, kind in leaves:
+        tampered = copy.deepcopy(msg)
+        _set(tampered, path, _changed(_get(msg, path), kind))
+        assert not authentic(tampered, KEY), path
+        if intact is not None and path not in ("mac", "crc32"):
+            assert not intact(tampered), path
+        if intact is not None and path == "mac":
+            assert intact(tampered)                  # the CRC is for link errors: the mac is not in it
+
+
+def test_key_files(tmp_path):
+    path = integrity.new_key_file(tmp_path / "radio.key")
+    assert (path.stat().st_mode & 0o777) == 0o600
+    key = integrity.load_key(path)
+    assert len(key) == integrity.KEY_BYTES and integrity.load_key(path) == key
+    assert integrity.load_key(integrity.new_key_file(tmp_path / "other.key")) != key
+    with pytest.raises(FileExistsError):
+        integrity.new_key_file(path)                 # never overwritten
+    path.chmod(0o644)
+    with pytest.raises(integrity.RadioKeyError, match="mode 0644 lets others read it; chmod 600"):
+        integrity.load_key(path)
+    short = tmp_path / "short.key"
+    short.write_text("00" * 8)
+    short.chmod(0o600)
+    with pytest.raises(integrity.RadioKeyError, match="64 bits, at least 128 needed"):
+        integrity.load_key(short)
+    short.write_text("not hex")
+    with pytest.raises(integrity.RadioKeyError, match="not a hex string"):
+        integrity.load_key(short)
+    with pytest.raises(integrity.RadioKeyError, match="not found"):
+        integrity.load_key(tmp_path / "missing.key")

@@ -23,7 +23,7 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
     import rclpy.executors
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from rsb_common.integrity import seal_command
+    from rsb_common.integrity import load_key, seal_command
     from rsb_common.ros_adapter import qos_profile
     from rsb_msgs.msg import BarrelCommand, BarrelStatus, WheelCommand
 
@@ -51,13 +51,17 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
                              lambda d: sim_diag.update({kv.key: kv.value for st in d.status if st.name == "sim"
                                                         for kv in st.values}), qos_profile("reliable", depth=100))
     sc_pose2 = (5.2, -3.8)                                        # barrel 2 in default.yaml
+    key, session, boot = load_key(info["key_file"]), time.time_ns(), {}   # the run's key: this probe is the lead
+    node.create_subscription(BarrelStatus, topics.barrel_topic(2, "status"),
+                             lambda m: boot.__setitem__(2, m.boot_id), rel)
 
     def send(seq):
-        cmd = BarrelCommand(barrel_id=2, seq=seq, mode=BarrelCommand.MODE_HOLD, duration=0.0)
+        cmd = BarrelCommand(barrel_id=2, session=session, barrel_boot=boot.get(2, 0), seq=seq,
+                            mode=BarrelCommand.MODE_HOLD, duration=0.0)
         cmd.header.frame_id = topics.MAP_FRAME
         cmd.measured_pose.x, cmd.measured_pose.y = sc_pose2
         cmd.waypoint.x, cmd.waypoint.y = sc_pose2
-        radio2.publish(seal_command(cmd))
+        radio2.publish(seal_command(cmd, key))
 
     def spin_until(cond, timeout):
         deadline = time.monotonic() + timeout
@@ -75,7 +79,7 @@ def test_live_faults_events_and_clipped_commands(tmp_path, ros_domain):
         return fut.result()
 
     try:
-        assert spin_until(lambda: radio2.get_subscription_count() >= 2, 20)   # the radio model and the recorder
+        assert spin_until(lambda: radio2.get_subscription_count() >= 2 and 2 in boot, 20)   # radio model, recorder
         assert publish_until(lambda: send(1), lambda: acked.get(2) == 1, spin_until, timeout=20.0), acked   # before the fault
         res = call(barrel_id=2, kind=InjectFault.Request.DROP_COMMANDS, value=1.0)
         assert res.success, res.message

@@ -49,6 +49,11 @@ class RunConfig:
     def log_dir(self) -> Path:
         return self.bag.parent / f"{self.bag.name}.logs"
 
+    @property
+    def key_file(self) -> Path:
+        """This run's radio key (fresh per run, mode 0600; never in the bag)."""
+        return self.log_dir / "radio.key"
+
 
 @dataclass
 class RunResult:
@@ -123,17 +128,19 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
     if cfg.fleet:
         ids = ",".join(str(i) for i in cfg.barrel_ids)
         cmds.append(("barrel_fleet", [bin_ / "barrel_fleet", "--ros-args", "--params-file", barrel_yaml,
-                                      "-p", f"barrel_ids:=[{ids}]", "-p", "use_sim_time:=true"]))
+                                      "-p", f"barrel_ids:=[{ids}]", "-p", "use_sim_time:=true",
+                                      "-p", f"key_file:={cfg.key_file}"]))
     else:
         for i in cfg.barrel_ids:
             cmds.append((f"barrel_{i}", [bin_ / "barrel_node", "--ros-args", "--params-file", barrel_yaml,
-                                         "-p", f"barrel_id:={i}", "-p", "use_sim_time:=true"]))
+                                         "-p", f"barrel_id:={i}", "-p", "use_sim_time:=true",
+                                         "-p", f"key_file:={cfg.key_file}"]))
     cmds.append(("lead_node", [bin_ / "lead_node", "--ros-args",
                                "--params-file", paths.SRC / "rsb_lead" / "config" / "lead.yaml",
                                "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "use_sim_time:=true",
                                "-p", f"command_topic_prefix:={topics.RADIO_PREFIX}",
                                "-p", f"autostart:={'false' if cfg.idle else 'true'}",
-                               "-p", f"planner_mode:={cfg.planner}"]))
+                               "-p", f"planner_mode:={cfg.planner}", "-p", f"key_file:={cfg.key_file}"]))
     cmds.append(("sim_node", [bin_ / "sim_node", "--ros-args",
                               "--params-file", paths.SRC / "rsb_sim" / "config" / "sim.yaml",
                               "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "autostart:=false",
@@ -188,12 +195,16 @@ class Supervisor:
             "until the deployment ends" if not (cfg.idle or cfg.stay) else "until Ctrl-C"
         self.log(f"[rsb run] domain {self.lease.domain_id}, barrels {cfg.barrel_ids}, {length}, "
                  f"bag {cfg.bag} ({cfg.storage}), logs {cfg.log_dir}")
+        from rsb_common import integrity
+        cfg.key_file.unlink(missing_ok=True)
+        integrity.new_key_file(cfg.key_file)
         for name, argv in _commands(cfg):
             self.children.append(Child(name, argv, self.env, cfg.log_dir, echo=cfg.echo))
         self.result.pids = {c.name: c.pid for c in self.children}
         write_json_atomic(cfg.log_dir / "run.json", {
             "domain_id": self.lease.domain_id, "pids": self.result.pids, "bag": str(cfg.bag),
-            "scenario": str(cfg.scenario_path), "barrel_ids": cfg.barrel_ids, "supervisor_pid": os.getpid()})
+            "scenario": str(cfg.scenario_path), "barrel_ids": cfg.barrel_ids, "supervisor_pid": os.getpid(),
+            "key_file": str(cfg.key_file)})
 
     def _open_node(self) -> None:
         import rclpy

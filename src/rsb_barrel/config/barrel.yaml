@@ -24,3 +24,5 @@
     max_segment_duration: 60.0    # s, longest MOVE/TURN_IN_PLACE segment accepted
     max_segment_distance: 3.0     # m, farthest waypoint accepted from the measured pose
     discrepancy_threshold: 0.5    # m, odometry vs. lead's measured pose before a local fault
+    key_file: ""                  # the work zone's radio key (hex, mode 0600; docs/security.md). Empty or
+                                  # unreadable: the barrel accepts no command and never arms

@@ -11,7 +11,7 @@ from rclpy.node import Node
 
 from rsb_common.ros_adapter import ParameterInvalid, run_node
 
-from .barrel_node import BarrelPorts, barrel_params, check_barrel_id, create_timers
+from .barrel_node import BarrelPorts, barrel_params, check_barrel_id, create_timers, radio_key
 
 
 class BarrelFleet(Node):
@@ -21,7 +21,8 @@ class BarrelFleet(Node):
         ids = [check_barrel_id(int(i)) for i in p["barrel_ids"]]
         if len(set(ids)) != len(ids):
             raise ParameterInvalid(f"barrel_ids has duplicates: {ids}")
-        self.ports = [BarrelPorts(self, i, p) for i in ids]
+        key = radio_key(self, p["key_file"])
+        self.ports = [BarrelPorts(self, i, p, key) for i in ids]
         create_timers(self, p, self.ports)
         self.get_logger().info(f"{len(ids)} barrels up in one process ({ids[0]}..{ids[-1]}): {p['scheme']} scheme, "
                                f"control {1 / p['control_period']:.0f} Hz, heartbeat timeout {p['heartbeat_timeout']} s")

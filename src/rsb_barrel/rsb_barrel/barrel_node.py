@@ -11,7 +11,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from rsb_common import topics
-from rsb_common.integrity import heartbeat_intact
+from rsb_common.integrity import RadioKeyError, load_key, seal_status
 from rsb_common.ros_adapter import (
     ParameterInvalid,
     declare_params,
@@ -27,6 +27,7 @@ from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, WheelCommand, W
 
 from .command_check import CommandLimits
 from .local_controller import PARAMETERS, ControllerConfig, LocalController
+from .radio_guard import RadioGuard
 from .schemes import TrackingGains
 
 MAX_BARREL_ID = 65535
@@ -37,8 +38,9 @@ DEFAULTS = {
     "scheme": "revised", "hold_deadband": 0.05, "tracking.k_x": 2.0, "tracking.k_y": 40.0, "tracking.k_psi": 6.0,
     "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 2.0, "odom_rate": 10.0,
     "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
-    "max_segment_distance": 3.0, "discrepancy_threshold": 0.5,
+    "max_segment_distance": 3.0, "discrepancy_threshold": 0.5, "key_file": "",
 }
+
 
 
 def barrel_params(node: Node, extra: dict) -> dict:
@@ -52,6 +54,19 @@ def barrel_params(node: Node, extra: dict) -> dict:
     return p
 
 
+def radio_key(node: Node, path: str) -> bytes | None:
+    """The work zone's key from `key_file`, or None (logged as an error: the barrel then never arms)."""
+    if not path:
+        node.get_logger().error("no key_file parameter: without the work zone's radio key this barrel accepts no "
+                                "command and never arms")
+        return None
+    try:
+        return load_key(path)
+    except RadioKeyError as exc:
+        node.get_logger().error(f"{exc}: this barrel accepts no command and never arms")
+        return None
+
+
 def check_barrel_id(i: int) -> int:
     if not 1 <= i <= MAX_BARREL_ID:
         raise ParameterInvalid(f"barrel_id must be in 1..{MAX_BARREL_ID}, got {i}")
@@ -61,8 +76,10 @@ def check_barrel_id(i: int) -> int:
 class BarrelPorts:
     """One barrel's LocalController and its topics on a node: the barrel's inputs in, its outputs out."""
 
-    def __init__(self, node: Node, i: int, p: dict):
+    def __init__(self, node: Node, i: int, p: dict, key: bytes | None):
         self.node, self.barrel_id = node, i
+        self.key = key
+        self.guard = RadioGuard(key)
         limits = CommandLimits(max_duration=p["max_segment_duration"], max_segment_distance=p["max_segment_distance"])
         gains = TrackingGains(p["tracking.k_x"], p["tracking.k_y"], p["tracking.k_psi"])
         try:
@@ -81,23 +98,28 @@ class BarrelPorts:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     def _report(self) -> None:
+        logger = self.node.get_logger()
         for level, text in self.ctl.log:
-            log_at(self.node.get_logger(), level, f"barrel {self.barrel_id}: {text}" if self.node.get_name()
-                   != f"barrel_{self.barrel_id}" else text)
+            text = f"barrel {self.barrel_id}: {text}" if self.node.get_name() != f"barrel_{self.barrel_id}" else text
+            if level == "warn":     # rejections: a flood of them is counted in the status, logged once a second
+                logger.warning(text, throttle_duration_sec=1.0)
+            else:
+                log_at(logger, level, text)
         self.ctl.log.clear()
 
     # -- inputs -------------------------------------------------------------------------------
     def on_heartbeat(self, msg: Heartbeat) -> None:
-        self.ctl.on_heartbeat(self._now(), msg.counter, msg.run_enable, heartbeat_intact(msg))
+        self.guard.deliver_heartbeat(self.ctl, self._now(), msg)
 
     def _on_wheels(self, msg: WheelState) -> None:
         if msg.barrel_id == self.barrel_id:
             self.ctl.on_wheels(self._now(), msg.left_angle, msg.right_angle)
 
     def _on_command(self, cmd: BarrelCommand) -> None:
-        self.ctl.on_command(self._now(), cmd)
+        verdict = self.guard.deliver_command(self.ctl, self._now(), cmd)
         self._report()
-        self.publish_status()
+        if verdict.accepted or verdict.reason not in (BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_NO_KEY):
+            self.publish_status()       # an immediate answer; a forgery is only counted, in the periodic status
 
     # -- control cycle and outputs ------------------------------------------------------------
     def control(self) -> None:
@@ -109,14 +131,17 @@ class BarrelPorts:
         self.wheel_pub.publish(cmd)
 
     def publish_status(self) -> None:
-        c = self.ctl
+        c, g = self.ctl, self.guard
         s = BarrelStatus(barrel_id=self.barrel_id, last_accepted_seq=c.last_accepted_seq,
                          last_rejected_seq=c.last_rejected_seq, last_reject_reason=c.last_reject_reason,
-                         last_reject_detail=c.last_reject_detail, state=c.state, fault_flags=c.fault_flags)
+                         last_reject_detail=c.last_reject_detail, state=c.state,
+                         fault_flags=c.fault_flags | (BarrelStatus.FAULT_NO_KEY if self.key is None else 0),
+                         boot_id=g.boot_id, session=g.session, commands_rejected=g.commands_rejected,
+                         heartbeats_rejected=g.heartbeats_rejected, auth_rejected=g.auth_rejected)
         s.header.stamp = self.node.get_clock().now().to_msg()
         s.header.frame_id = topics.MAP_FRAME
         pose_to_msg(c.odom.pose, s.odom_pose)
-        self.status_pub.publish(s)
+        self.status_pub.publish(seal_status(s, self.key))
 
     def publish_odom(self) -> None:
         o = Odometry()
@@ -143,7 +168,7 @@ class BarrelNode(Node):
         super().__init__(name)
         p = barrel_params(self, {"barrel_id": 0})
         self.barrel_id = check_barrel_id(p["barrel_id"])
-        self.ports = BarrelPorts(self, self.barrel_id, p)
+        self.ports = BarrelPorts(self, self.barrel_id, p, radio_key(self, p["key_file"]))
         self.ctl = self.ports.ctl
         create_timers(self, p, [self.ports])
         self.get_logger().info(f"barrel {self.barrel_id} up: {p['scheme']} scheme, control "

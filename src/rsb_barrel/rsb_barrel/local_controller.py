@@ -113,10 +113,7 @@ class LocalController:
         if verdict.accepted and cmd.mode in (BarrelCommand.MODE_MOVE, BarrelCommand.MODE_TURN_IN_PLACE):
             plan, verdict = self._plan(cmd, measured)
         if not verdict.accepted:
-            self.last_rejected_seq = cmd.seq
-            self.last_reject_reason, self.last_reject_detail = verdict.reason, verdict.detail
-            self.log.append(("warn", f"rejected command seq {cmd.seq}: {verdict.detail}"))
-            return verdict
+            return self.reject(cmd.seq, verdict)
         self.last_accepted_seq = cmd.seq
         if not relative:
             if self.pose_known:
@@ -137,6 +134,19 @@ class LocalController:
                 self.pid.reset()
         self.log.append(("debug", f"accepted seq {cmd.seq} {MODE_NAMES[cmd.mode]}"))
         return verdict
+
+    def reject(self, seq: int, verdict: Verdict) -> Verdict:
+        """Report a rejected command (here or by the radio guard): nothing else changes."""
+        self.last_rejected_seq = seq
+        self.last_reject_reason, self.last_reject_detail = verdict.reason, verdict.detail
+        self.log.append(("warn", f"rejected command seq {seq}: {verdict.detail}"))
+        return verdict
+
+    def new_session(self) -> None:
+        """A new lead session (radio_guard): its sequence numbers and heartbeat counters start over; the motion
+        state stays as it is until the new lead commands."""
+        self.last_accepted_seq = 0
+        self.watchdog.last_counter = None
 
     def _plan(self, cmd, measured):
         """(segment, verdict): the local trajectory to the waypoint (4.3.2) and the scheme that executes it."""

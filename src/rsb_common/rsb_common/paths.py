@@ -35,6 +35,7 @@ import numpy as np
 from .geometry import wrap_angle
 
 MIN_DISTANCE = 1e-3   # m: a target closer than this to the start is no motion
+SINGULAR_TOLERANCE = 0.05   # m: below this |Rx_f| there is no parabola (eq. 4-6) nor order-3 curve (eq. 4-7)
 ARC_BACKWARDS_EPS = 1e-9   # m: an Arc drives backwards only for x_f below -this (not for round-off of an abeam target)
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
@@ -105,7 +106,7 @@ class Parabola(_FunctionOfRx):
     c: float
 
     @classmethod
-    def to(cls, rx_f: float, ry_f: float, singular_tolerance: float = 0.05) -> Parabola:
+    def to(cls, rx_f: float, ry_f: float, singular_tolerance: float = SINGULAR_TOLERANCE) -> Parabola:
         if abs(rx_f) < singular_tolerance:
             raise SingularPath(f"target abeam: Rx_f = {rx_f:.3f} m (|Rx_f| < {singular_tolerance} m)")
         return cls(rx_f, ry_f / rx_f**2)
@@ -158,7 +159,7 @@ class Cubic(_FunctionOfRx):
     _cum: np.ndarray = field(init=False, repr=False, compare=False)     # arc length from the start there
 
     @classmethod
-    def to(cls, rx_f: float, ry_f: float, rpsi_f: float, singular_tolerance: float = 0.05) -> Cubic:
+    def to(cls, rx_f: float, ry_f: float, rpsi_f: float, singular_tolerance: float = SINGULAR_TOLERANCE) -> Cubic:
         """The cubic through (rx_f, ry_f) with yaw rpsi_f (rad, in {R}) there: C3 = (tan Rpsi_f - 2 Ry_f/Rx_f) / Rx_f^2, C2 = (3 Ry_f/Rx_f - tan Rpsi_f) / Rx_f."""
         _check_finite(rx_f=rx_f, ry_f=ry_f, rpsi_f=rpsi_f)
         if abs(rx_f) < singular_tolerance:
@@ -275,7 +276,7 @@ class Arc:
         return sigma * _sinc(psi), sigma * psi / 2.0 * _sinc(psi / 2.0) ** 2, psi
 
 
-def plan_local_path(rx_f: float, ry_f: float, rpsi_f: float | None = None, singular_tolerance: float = 0.05):
+def plan_local_path(rx_f: float, ry_f: float, rpsi_f: float | None = None, singular_tolerance: float = SINGULAR_TOLERANCE):
     """The path to (rx_f, ry_f) in {R}: Parabola (eq. 4-6), Cubic (eq. 4-7) if the final yaw rpsi_f is given, Arc if the target is abeam."""
     _check_finite(rx_f=rx_f, ry_f=ry_f, rpsi_f=rpsi_f)
     if math.hypot(rx_f, ry_f) < MIN_DISTANCE:

@@ -18,3 +18,4 @@ lead_node:
     planner_mode: prioritized     # prioritized (one order of the barrels, repaired) | exhaustive (thesis 3.4.5, N <= 6)
     time_law: trapezoid           # cubic (thesis eq. 4-8) | trapezoid: how every segment is spread over its
                                   # duration, in the plan and in each BarrelCommand (rsb_common/time_law.py)
+    key_file: ""                  # required: the work zone's radio key (hex, mode 0600; docs/security.md)

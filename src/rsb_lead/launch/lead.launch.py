@@ -1,4 +1,4 @@
-"""Launch the lead alone: ros2 launch rsb_lead lead.launch.py scenario:=/abs/path/scenario.yaml"""
+"""Launch the lead alone: ros2 launch rsb_lead lead.launch.py scenario:=/abs/path/scenario.yaml key_file:=/abs/radio.key"""
 import os
 
 from ament_index_python.packages import get_package_share_directory
@@ -13,7 +13,9 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument("scenario", description="absolute path of a scenario YAML file"),
         DeclareLaunchArgument("barrels", default_value="0", description="first N barrels; 0 = all"),
+        DeclareLaunchArgument("key_file", description="the work zone's radio key, mode 0600 (docs/security.md)"),
         Node(package="rsb_lead", executable="lead_node", name="lead_node", output="screen",
              parameters=[config, {"scenario": LaunchConfiguration("scenario"),
-                                  "barrel_count": LaunchConfiguration("barrels"), "use_sim_time": True}]),
+                                  "barrel_count": LaunchConfiguration("barrels"), "use_sim_time": True,
+                                  "key_file": LaunchConfiguration("key_file")}]),
     ])

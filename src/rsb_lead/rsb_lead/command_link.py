@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 class Link:
     """The lead's view of its radio link to one barrel."""
     barrel_id: int
+    boot_id: int = 0             # the barrel's boot id from its newest authentic status (0: none yet)
     seq: int = 0                 # seq of the newest command issued
     sent_time: float | None = None
     acked_seq: int = 0

@@ -19,9 +19,12 @@ from functools import cached_property
 import numpy as np
 
 from rsb_common.geometry import distance_to_boundary, points_in_polygon, to_map_frame, to_robot_frame
-from rsb_common.paths import Cubic, Parabola, SingularPath, UnreachableHeading
+from rsb_common.paths import SINGULAR_TOLERANCE, Cubic, Parabola, SingularPath, UnreachableHeading
 from rsb_common.scenario import RobotParams
 
+# A target nearer than this is reached by holding: no path that short exists (the parabola and the order-3 curve need
+# |Rx_f| of at least SINGULAR_TOLERANCE), and the deployment counts a barrel this close as placed (final_tolerance).
+STILL_DISTANCE = SINGULAR_TOLERANCE
 BOW_DEG_RAD = tuple(math.radians(d) for d in (30.0, -30.0, 60.0, -60.0))   # headings off the straight line
 ORDER3_FINAL_RAD = tuple(math.radians(d) for d in (0.0, 30.0, -30.0))   # its final heading off the way's bearing
 VIA_OFFSETS = (0.2, -0.2, 0.4, -0.4)   # intermediate points beside the straight way's midpoint, x its length ...
@@ -217,7 +220,7 @@ def plan_global_path(barrel_id: int, start, target, work_area, margin: float = 0
     singular_ratio of the distance) or leaves `work_area` (centre within `margin` of an edge), the smallest
     turn in place (in turn_step_deg steps, up to 180 deg) that gives a valid one."""
     dist = math.hypot(target[0] - start[0], target[1] - start[1])
-    if dist < 1e-3:
+    if dist < STILL_DISTANCE:
         return _still(barrel_id, start)
     for k in range(0, int(round(180.0 / turn_step_deg)) + 1):
         for sign in ((0,) if k == 0 else (1, -1)):
@@ -263,7 +266,7 @@ def path_options(barrel_id: int, start, target, work_area, margin: float = 0.0, 
     except NoPath:
         pass
     dx, dy = target[0] - start[0], target[1] - start[1]
-    if math.hypot(dx, dy) < 1e-3:
+    if math.hypot(dx, dy) < STILL_DISTANCE:
         return out
     bearing = math.atan2(dy, dx)
     # straight, facing the target or backing along the line; then parabolas that bow out to either side
@@ -321,7 +324,7 @@ def periods_alone(barrel_id: int, start, target, work_area, max_advance: float, 
     stays inside the work area only the parabola without a turn can do better (line_inside: whether it does, if the
     caller knows). Raises NoPath as fastest_path."""
     d = math.hypot(target[0] - start[0], target[1] - start[1])
-    if d < 1e-3:
+    if d < STILL_DISTANCE:
         return 0
     if line_inside is None:                      # the caller may know it (a convex work area: always)
         line = np.linspace((start[0], start[1]), (target[0], target[1]), max(2, int(math.ceil(d / 0.05)) + 1))

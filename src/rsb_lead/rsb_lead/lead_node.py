@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import time
 from concurrent.futures import ProcessPoolExecutor
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,7 +29,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rsb_common import time_law, topics
-from rsb_common.integrity import seal_command, seal_heartbeat
+from rsb_common.integrity import RadioKeyError, load_key, seal_command, seal_heartbeat, status_authentic
 from rsb_common.ros_adapter import (
     ParameterInvalid,
     declare_params,
@@ -60,6 +61,17 @@ class LeadNode(Node):
         p = self._params()
         self.scenario = scenario_from_params(p)
         self.p = p
+        if not p["key_file"]:
+            raise ParameterInvalid("key_file is empty: the lead needs the work zone's radio key to command barrels "
+                                   "(docs/security.md; scripts/rsb run makes a fresh one per run)")
+        try:
+            self.key = load_key(p["key_file"])
+        except RadioKeyError as exc:
+            raise ParameterInvalid(str(exc)) from None
+        # The session: this start's wall time in ns. A barrel follows a newer authentic session and refuses older
+        # ones, so nothing recorded from an earlier start of the lead can be replayed (docs/security.md).
+        self.session = time.time_ns()
+        self.status_forged = {}          # barrel -> statuses received that did not authenticate
         self.ids = self.scenario.barrel_ids()
         self.links = {i: Link(i) for i in self.ids}
         self.status = {}                 # latest BarrelStatus per barrel
@@ -117,7 +129,7 @@ class LeadNode(Node):
                     "ack_timeout": 1.0, "max_retransmissions": 3, "diagnostics_rate": 1.0,
                     "reenable_pulse": 0.5, "command_topic_prefix": "", "autostart": True,
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
-                    "time_law": "trapezoid", "planner_mode": "prioritized"}
+                    "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": ""}
         p = declare_params(self, defaults)
         if p["planner_mode"] not in MODES:
             raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
@@ -147,9 +159,9 @@ class LeadNode(Node):
             self.reenable_until, self.run_enable = None, True
             self.get_logger().info("run-enable on: team re-armed")
         self.hb_counter += 1
-        hb = Heartbeat(counter=self.hb_counter, run_enable=self.run_enable)
+        hb = Heartbeat(session=self.session, counter=self.hb_counter, run_enable=self.run_enable)
         hb.header.stamp = self.get_clock().now().to_msg()
-        self.hb_pub.publish(seal_heartbeat(hb))
+        self.hb_pub.publish(seal_heartbeat(hb, self.key))
 
     def global_stop(self, reason: str) -> None:
         if self.run_enable or self.reenable_until is not None:
@@ -311,8 +323,20 @@ class LeadNode(Node):
     def _on_status(self, i: int, msg: BarrelStatus) -> None:
         if msg.barrel_id != i:
             return
+        if not status_authentic(msg, self.key):
+            self.status_forged[i] = self.status_forged.get(i, 0) + 1
+            self.get_logger().warning(f"barrel {i}: a status that does not authenticate, ignored",
+                                      throttle_duration_sec=5.0)
+            return
+        link = self.links[i]
+        if msg.boot_id != link.boot_id:
+            if link.boot_id:
+                self.get_logger().warning(f"barrel {i} restarted (boot id {link.boot_id} -> {msg.boot_id}): it "
+                                          "stays stopped until commanded again")
+            link.boot_id = msg.boot_id
         self.status[i] = msg
-        self.links[i].acknowledge(msg.last_accepted_seq, msg.last_rejected_seq, msg.last_reject_detail)
+        if msg.session == self.session:        # its seq numbers are ours
+            link.acknowledge(msg.last_accepted_seq, msg.last_rejected_seq, msg.last_reject_detail)
         if msg.fault_flags & STOP_FAULTS:
             self.global_stop(f"barrel {i} reports fault flags 0x{msg.fault_flags:x}")
 
@@ -360,21 +384,31 @@ class LeadNode(Node):
         link = self.links[c.barrel_id]
         if link.seq and not link.acknowledged:
             self.get_logger().warn(f"barrel {c.barrel_id}: seq {link.seq} never acknowledged")
-        cmd = BarrelCommand(barrel_id=c.barrel_id, seq=link.issue(self._now()), mode=c.mode, duration=float(c.duration),
+        cmd = BarrelCommand(barrel_id=c.barrel_id, session=self.session, barrel_boot=link.boot_id,
+                            seq=link.issue(self._now()), mode=c.mode, duration=float(c.duration),
                             use_waypoint_yaw=c.use_waypoint_yaw, relative=c.relative, time_law=c.time_law)
         cmd.header.stamp = self.get_clock().now().to_msg()
         cmd.header.frame_id = topics.MAP_FRAME
         pose_to_msg(c.measured, cmd.measured_pose)
         pose_to_msg(c.waypoint, cmd.waypoint)
-        self.last_cmd[c.barrel_id] = seal_command(cmd)
+        self.last_cmd[c.barrel_id] = seal_command(cmd, self.key)
+        if not link.boot_id:        # the barrel would refuse it: sent by _retransmit once its first status names it
+            self.get_logger().warning(f"barrel {c.barrel_id}: no authentic status yet, seq {cmd.seq} held back",
+                                      throttle_duration_sec=5.0)
+            return
         self.cmd_pubs[c.barrel_id].publish(self.last_cmd[c.barrel_id])
 
     def _retransmit(self) -> None:
         now = self._now()
         for i, link in self.links.items():
-            if i in self.last_cmd and link.due_for_retransmission(now, self.p["ack_timeout"], self.p["max_retransmissions"]):
+            if i in self.last_cmd and link.boot_id and link.due_for_retransmission(now, self.p["ack_timeout"],
+                                                                                    self.p["max_retransmissions"]):
                 link.retransmitted()
-                self.cmd_pubs[i].publish(self.last_cmd[i])
+                cmd = self.last_cmd[i]
+                if cmd.barrel_boot != link.boot_id:       # sent before its first status, or it has restarted since
+                    cmd.barrel_boot = link.boot_id
+                    seal_command(cmd, self.key)
+                self.cmd_pubs[i].publish(cmd)
 
     def _report(self) -> None:
         d = self.deployment
@@ -435,23 +469,35 @@ class LeadNode(Node):
             f"stopped: {self.stop_reason or 're-arming'}"
         lead.values = [KeyValue(key="phase", value=d.phase), KeyValue(key="scans_received", value=str(self.scans)),
                        KeyValue(key="heartbeat_counter", value=str(self.hb_counter)),
+                       KeyValue(key="session", value=str(self.session)),
                        KeyValue(key="max_deviation_m", value=f"{d.max_deviation:.3f}")]
         arr.status.append(lead)
         now = self._now()
         for i in self.ids:
             link, st, tr = self.links[i], self.status.get(i), d.tracks[i]
             s = DiagnosticStatus(name=f"barrel_{i}", hardware_id=f"barrel_{i}")
+            forged = self.status_forged.get(i, 0)
             if st is None:
-                s.level, s.message = DiagnosticStatus.WARN, "no status yet"
+                s.level, s.message = DiagnosticStatus.WARN, "no authentic status yet" + (
+                    f" ({forged} that did not authenticate: another key?)" if forged else "")
             elif st.fault_flags & STOP_FAULTS or st.state == BarrelStatus.STATE_FAULT:
                 s.level, s.message = DiagnosticStatus.ERROR, f"fault flags 0x{st.fault_flags:x}"
+            elif st.auth_rejected or forged:
+                s.level, s.message = DiagnosticStatus.WARN, (f"radio: {st.auth_rejected} forged or replayed messages "
+                                                             f"rejected by the barrel, {forged} forged statuses")
             else:
                 s.level, s.message = DiagnosticStatus.OK, f"state {st.state}"
             s.values = [KeyValue(key="seq", value=str(link.seq)),
                         KeyValue(key="acked_seq", value=str(link.acked_seq)),
                         KeyValue(key="retransmissions", value=str(link.total_retransmissions)),
                         KeyValue(key="rejected", value=str(len(link.rejected))),
-                        KeyValue(key="fix_age_s", value=f"{now - tr.fix_time:.2f}" if tr.fix is not None else "-")]
+                        KeyValue(key="fix_age_s", value=f"{now - tr.fix_time:.2f}" if tr.fix is not None else "-"),
+                        KeyValue(key="statuses_not_authentic", value=str(forged))]
+            if st is not None:
+                s.values += [KeyValue(key="boot_id", value=str(st.boot_id)),
+                             KeyValue(key="commands_rejected", value=str(st.commands_rejected)),
+                             KeyValue(key="heartbeats_rejected", value=str(st.heartbeats_rejected)),
+                             KeyValue(key="auth_rejected", value=str(st.auth_rejected))]
             arr.status.append(s)
         self.diag_pub.publish(arr)
 

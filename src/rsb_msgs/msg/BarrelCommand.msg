@@ -1,6 +1,6 @@
 # Lead -> one barrel: the lead's measured pose of the barrel and the next segment to drive
 # (thesis 2.3.1 and 4.1). Sent every broadcast period (default 5 s, 0.2 Hz) and retransmitted
-# until BarrelStatus.last_accepted_seq acknowledges it.
+# until BarrelStatus.last_accepted_seq acknowledges it. Authenticated: see docs/security.md.
 
 uint8 MODE_STOP = 0            # motors to zero now, discard any segment
 uint8 MODE_HOLD = 1            # stay where you are (reset pose, no motion)
@@ -13,7 +13,9 @@ uint8 TIME_LAW_TRAPEZOID = 1   # accelerate over the first 10 % of `duration`, c
 
 std_msgs/Header header         # stamp: lead clock when issued; frame_id: "map"
 uint16 barrel_id               # addressee, 1..65535 (0 is never valid)
-uint32 seq                     # per-barrel sequence number, strictly increasing from 1
+uint64 session                 # the lead's session: its start time, ns since the epoch (a newer session wins)
+uint64 barrel_boot             # the addressee's boot id (BarrelStatus.boot_id): a previous boot's command is a replay
+uint32 seq                     # per-barrel sequence number within the session, strictly increasing from 1
 PlanarPose measured_pose       # barrel pose measured by the lead's laser, map frame
 PlanarPose waypoint            # segment goal, map frame
 bool use_waypoint_yaw          # true: final heading waypoint.yaw is imposed (order-3 path, eq. 4-7)
@@ -23,4 +25,5 @@ bool relative                  # true: no lead fix (identification at start): me
 float64 duration               # s, time allotted to the segment (> 0 for MOVE/TURN_IN_PLACE)
 uint8 mode                     # MODE_*
 uint8 time_law                 # TIME_LAW_*: how the segment's path (or turn) is spread over `duration`
-uint32 crc32                   # CRC-32 (IEEE) over every other field, see rsb_common.integrity
+uint32 crc32                   # CRC-32 (IEEE) over every field but crc32 and mac (link errors), rsb_common.integrity
+uint8[16] mac                  # HMAC-SHA256 under the work zone's key over every other field, first 16 bytes

@@ -14,11 +14,15 @@ uint8 REJECT_DUPLICATE_SEQ = 4 # seq equal to the last accepted one
 uint8 REJECT_NOT_FINITE = 5    # a NaN or infinite field
 uint8 REJECT_OUT_OF_RANGE = 6  # a field outside its allowed range (duration, mode, waypoint distance ...)
 uint8 REJECT_NOT_ENABLED = 7   # motion commanded while run-enable is off
+uint8 REJECT_AUTHENTICATION = 8 # mac does not verify: forged, or made with another work zone's key
+uint8 REJECT_REPLAY = 9        # authentic but old: an earlier session, a previous boot, a heartbeat counter not newer
+uint8 REJECT_NO_KEY = 10       # this barrel has no radio key: it accepts nothing and never arms
 
 uint32 FAULT_HEARTBEAT_LOST = 1   # no valid heartbeat within the timeout
 uint32 FAULT_DISCREPANCY = 2      # odometry and lead's measured pose disagree (thesis 2.3.1)
 uint32 FAULT_WHEEL_STATE_STALE = 4 # no encoder reading within the timeout
 uint32 FAULT_RUN_DISABLED = 8     # the lead's heartbeat has run_enable = false
+uint32 FAULT_NO_KEY = 16          # no radio key loaded: the barrel refuses to arm
 
 std_msgs/Header header
 uint16 barrel_id
@@ -29,3 +33,9 @@ string last_reject_detail      # human-readable reason of the last rejection
 uint8 state                    # STATE_*
 PlanarPose odom_pose           # dead-reckoned pose, map frame
 uint32 fault_flags             # bitwise OR of FAULT_*
+uint64 boot_id                 # random, drawn at this barrel's start; every command must name it
+uint64 session                 # the lead session whose seq numbers last_accepted_seq counts (0: none yet)
+uint32 commands_rejected       # commands rejected since start, for any reason
+uint32 heartbeats_rejected     # heartbeats rejected since start: corrupt, forged or replayed
+uint32 auth_rejected           # of both: forged (REJECT_AUTHENTICATION) or replayed (REJECT_REPLAY, REJECT_STALE_SEQ)
+uint8[16] mac                  # HMAC-SHA256 under the work zone's key over every other field, first 16 bytes

@@ -1,0 +1,136 @@
+"""Issue 11's attack through the real graph: while a deployed formation stands (`rsb run --stay`, five barrels), a
+stranger on the DDS domain sends barrel 1 a relative MOVE 1.5 m ahead with seq 4 000 000 000, sealed with the public
+CRC and otherwise exact (the session and boot id read off the air); replays the lead's own recorded commands; and sends
+a forged heartbeat pair (run-enable off, then on). No barrel moves, each rejection is counted by barrel 1 and in the
+lead's /diagnostics, and the lead then still commands barrel 1: a new goal moves it 0.3 m."""
+from __future__ import annotations
+
+import copy
+import math
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from rsb_common import topics
+from rsb_msgs.msg import BarrelCommand, BarrelStatus, LeadState
+
+from runhelpers import Operator, start_run, wait_for_json
+
+pytestmark = pytest.mark.graph
+
+BARRELS = 5
+FORGED_SEQ = 4_000_000_000
+
+
+def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(tmp_path, ros_domain):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseArray
+
+    from rsb_common.integrity import seal_command, seal_heartbeat
+    from rsb_common.ros_adapter import qos_profile
+    from rsb_msgs.msg import Heartbeat, PlanarPose
+
+    bag = tmp_path / "bag"
+    proc = start_run(bag, "--duration", 900, "--stay", idle=False)
+    info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
+    assert info, proc.communicate()
+    op = Operator(info["domain_id"], BARRELS)
+    node, rel = op.node, qos_profile("reliable")
+    truth, overheard, diag = {}, [], {}
+    node.create_subscription(PoseArray, topics.GROUND_TRUTH, lambda m: truth.update(
+        poses=np.array([(p.position.x, p.position.y) for p in m.poses])), rel)
+    node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(1, "command"),
+                             overheard.append, rel)            # the lead's commands to barrel 1, as a sniffer hears
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda d: diag.update(
+        {st.name: {kv.key: kv.value for kv in st.values} for st in d.status},
+        stamp=d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec) if any(st.name == "lead" for st in d.status)
+        else None, qos_profile("reliable", depth=100))
+    rogue_cmd = [node.create_publisher(BarrelCommand, prefix + topics.barrel_topic(1, "command"), rel)
+                 for prefix in ("", topics.RADIO_PREFIX)]       # straight to the barrel, and through the radio model
+    rogue_hb = node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
+    phase = lambda: op.state.phase if op.state is not None else None  # noqa: E731
+    try:
+        assert op.spin_until(lambda: phase() in (LeadState.PHASE_DONE, LeadState.PHASE_FAILED)), phase()
+        assert phase() == LeadState.PHASE_DONE, op.state.reason
+        # the lead's last command to barrel 1 (the HOLD sent on DONE) acknowledged, as its /diagnostics says
+        t_done = op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
+        quiet = lambda: ("poses" in truth and len(op.status) == BARRELS and diag.get("stamp", 0) > t_done + 0.5  # noqa: E731
+                         and diag["barrel_1"]["seq"] == diag["barrel_1"]["acked_seq"]
+                         == str(op.status[1].last_accepted_seq))
+        assert op.spin_until(quiet, 30), diag.get("barrel_1")
+        placed = truth["poses"].copy()
+        st1 = op.status[1]
+        seq_before, session = st1.last_accepted_seq, st1.session
+        assert session and st1.auth_rejected == 0 and seq_before >= 1
+
+        # 1. the forged relative MOVE: every field right but the mac (the public CRC only, then a guessed key)
+        forged = copy.deepcopy(overheard[-1])
+        forged.seq, forged.relative, forged.mode, forged.duration = FORGED_SEQ, True, BarrelCommand.MODE_MOVE, 5.0
+        forged.waypoint.x, forged.waypoint.y, forged.waypoint.yaw = 1.5, 0.0, 0.0
+        forged.barrel_boot = st1.boot_id
+        attacks = [seal_command(copy.deepcopy(forged)), seal_command(copy.deepcopy(forged), os.urandom(32))]
+        # 2. replays of the lead's own authentic commands to barrel 1, older than the last one it accepted
+        replays = list({m.seq: m for m in overheard if m.seq < seq_before and m.session == session}.values())[-3:]
+        assert replays
+        attacks += replays
+        # 3. a forged heartbeat pair, off then on, in the lead's session
+        heartbeats = [seal_heartbeat(Heartbeat(session=session, counter=10**9 + k, run_enable=k == 1), os.urandom(32))
+                      for k in (0, 1)]
+        assert op.spin_until(lambda: all(p.get_subscription_count() >= 2 for p in rogue_cmd)      # barrel/radio,
+                             and rogue_hb.get_subscription_count() >= BARRELS, 30)                 # and the recorder
+        expected = 2 * len(attacks)                    # each reaches barrel 1 twice: directly and by the radio model
+
+        def attacked():
+            s = op.status[1]
+            return s.commands_rejected >= expected and s.heartbeats_rejected >= 2
+        for _ in range(20):                            # a reader may match a fresh writer late: repeat until heard
+            for msg in attacks:
+                for pub in rogue_cmd:
+                    pub.publish(msg)
+            for hb in heartbeats:
+                rogue_hb.publish(hb)
+            if op.spin_until(attacked, 1.0):
+                break
+        assert attacked(), op.status[1]
+        t_attack = op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
+        assert op.spin_until(lambda: op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
+                             > t_attack + 8.0, 60)               # 8 s of sim time for anything to move
+        st1 = op.status[1]
+        moved = np.hypot(*(truth["poses"] - placed).T)
+        print(f"after {st1.commands_rejected} forged or replayed commands and {st1.heartbeats_rejected} forged "
+              f"heartbeats: largest motion "
+              f"{moved.max() * 100:.2f} cm; barrel 1 rejected {st1.commands_rejected} commands "
+              f"({st1.auth_rejected} forged or replayed), {st1.heartbeats_rejected} heartbeats")
+        assert moved.max() < 0.01, moved
+        assert st1.last_accepted_seq == seq_before and st1.session == session       # nothing it accepts changed
+        assert st1.auth_rejected >= expected and st1.heartbeats_rejected >= 1, st1
+        assert st1.last_reject_reason in (BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_STALE_SEQ)
+        assert all(s.state != BarrelStatus.STATE_STOPPED and op.state.run_enable for s in op.status.values())
+        assert op.spin_until(lambda: int(diag.get("barrel_1", {}).get("auth_rejected", "0")) >= expected, 30), diag
+
+        # 4. the lead still commands barrel 1: a goal moving it 0.3 m away from its nearest neighbour
+        fixes = {b.barrel_id: (b.fix.x, b.fix.y) for b in op.state.barrels}
+        here = np.array(fixes[1])
+        nearest = min((np.array(p) for i, p in fixes.items() if i != 1), key=lambda p: np.hypot(*(p - here)))
+        away = (here - nearest) / np.hypot(*(here - nearest))
+        target = here + 0.3 * away
+        goal = op.Deploy.Goal(kind=op.Deploy.Goal.KIND_TARGETS, target_ids=list(fixes),
+                              targets=[PlanarPose(x=float(t[0]), y=float(t[1])) for t in
+                                       (target if i == 1 else fixes[i] for i in fixes)])
+        h = op.send(goal)
+        assert h.accepted
+        result = op.result(h).result
+        assert result.success, (result.phase, result.reason)
+        assert op.spin_until(lambda: op.status[1].last_accepted_seq > seq_before, 30)
+        final = truth["poses"][0]
+        print(f"barrel 1 re-commanded: {np.hypot(*(final - placed[0])) * 100:.1f} cm moved, "
+              f"{np.hypot(*(final - target)) * 100:.1f} cm from its new target")
+        assert np.hypot(*(final - target)) < 0.10
+        assert math.hypot(*(final - placed[0])) > 0.2
+    finally:
+        op.close()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-3000:]        # interrupted by the test, after which it stopped every node
