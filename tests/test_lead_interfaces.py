@@ -46,11 +46,11 @@ def _through_cdr(msg, name):
 
 def test_phase_names_are_the_message_constants():
     phases = {getattr(dep_mod, n) for n in ("IDLE", "IDENTIFY", "PLAN", "EXECUTE", "CORRECT", "DONE", "FAILED",
-                                             "STOPPED")}
+                                             "STOPPED", "REPLACE")}
     assert set(PHASE_CODES) == phases
     assert PHASE_CODES["done"] == LeadState.PHASE_DONE and PHASE_CODES["idle"] == LeadState.PHASE_IDLE
     assert PHASE_CODES["stopped"] == LeadState.PHASE_STOPPED and PHASE_CODES["execute"] == LeadState.PHASE_EXECUTE
-    assert all(PHASE_NAMES[c] == n for n, c in PHASE_CODES.items()) and len(PHASE_NAMES) == 8
+    assert all(PHASE_NAMES[c] == n for n, c in PHASE_CODES.items()) and len(PHASE_NAMES) == 9
     assert phase_name(200) == "unknown phase 200"
 
 

@@ -1,8 +1,13 @@
-"""Issue 11's attack through the real graph: while a deployed formation stands (`rsb run --stay`, five barrels), a
-stranger on the DDS domain sends barrel 1 a relative MOVE 1.5 m ahead with seq 4 000 000 000, sealed with the public
-CRC and otherwise exact (the session and boot id read off the air); replays the lead's own recorded commands; and sends
-a forged heartbeat pair (run-enable off, then on). No barrel moves, each rejection is counted by barrel 1 and in the
-lead's /diagnostics, and the lead then still commands barrel 1: a new goal moves it 0.3 m."""
+"""A standing formation through the real graph (`rsb run --stay`, five barrels, the default closure), attacked and
+struck.
+
+1. Issue 11's attack: a stranger on the DDS domain sends barrel 1 a relative MOVE 1.5 m ahead with seq 4 000 000 000,
+   sealed with the public CRC and otherwise exact (the session and boot id read off the air); replays the lead's own
+   recorded commands; and sends a forged heartbeat pair (run-enable off, then on). No barrel moves, each rejection is
+   counted by barrel 1 and in the lead's /diagnostics, and the lead then still commands barrel 1: a new goal moves
+   it 0.3 m.
+2. The formation guard: the simulator displaces a placed barrel 1 m (a car strike). The lead reports it displaced in
+   /lead/state and /diagnostics (ERROR) at the next scan, re-places it, and the closure stands again."""
 from __future__ import annotations
 
 import copy
@@ -14,7 +19,8 @@ import numpy as np
 import pytest
 
 from rsb_common import topics
-from rsb_msgs.msg import BarrelCommand, BarrelStatus, LeadState
+from rsb_msgs.msg import BarrelCommand, BarrelProgress, BarrelStatus, LeadState, SimEvent
+from rsb_msgs.srv import InjectFault
 
 from runhelpers import Operator, start_run, wait_for_json
 
@@ -24,21 +30,21 @@ BARRELS = 5
 FORGED_SEQ = 4_000_000_000
 
 
-def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(tmp_path, ros_domain):
+@pytest.fixture(scope="module")
+def formation(tmp_path_factory, ros_domain):
+    """The run with its formation standing: the operator's node, ground truth, overheard commands, /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseArray
 
-    from rsb_common.integrity import seal_command, seal_heartbeat
     from rsb_common.ros_adapter import qos_profile
-    from rsb_msgs.msg import Heartbeat, PlanarPose
 
-    bag = tmp_path / "bag"
+    bag = tmp_path_factory.mktemp("formation") / "bag"
     proc = start_run(bag, "--duration", 900, "--stay", idle=False)
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
     op = Operator(info["domain_id"], BARRELS)
     node, rel = op.node, qos_profile("reliable")
-    truth, overheard, diag = {}, [], {}
+    truth, overheard, diag, events, levels = {}, [], {}, [], {}
     node.create_subscription(PoseArray, topics.GROUND_TRUTH, lambda m: truth.update(
         poses=np.array([(p.position.x, p.position.y) for p in m.poses])), rel)
     node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(1, "command"),
@@ -47,13 +53,38 @@ def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(tm
         {st.name: {kv.key: kv.value for kv in st.values} for st in d.status},
         stamp=d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec) if any(st.name == "lead" for st in d.status)
         else None, qos_profile("reliable", depth=100))
-    rogue_cmd = [node.create_publisher(BarrelCommand, prefix + topics.barrel_topic(1, "command"), rel)
-                 for prefix in ("", topics.RADIO_PREFIX)]       # straight to the barrel, and through the radio model
-    rogue_hb = node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
+    node.create_subscription(SimEvent, topics.SIM_EVENTS, events.append, qos_profile("events"))
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda d: levels.update(
+        {st.name: (st.level, st.message, d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec) for st in d.status}),
+        qos_profile("reliable", depth=100))
     phase = lambda: op.state.phase if op.state is not None else None  # noqa: E731
     try:
         assert op.spin_until(lambda: phase() in (LeadState.PHASE_DONE, LeadState.PHASE_FAILED)), phase()
         assert phase() == LeadState.PHASE_DONE, op.state.reason
+        yield {"op": op, "truth": truth, "overheard": overheard, "diag": diag, "events": events, "info": info,
+               "levels": levels}
+    finally:
+        op.close()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-3000:]        # interrupted by the test, after which it stopped every node
+
+
+def _now(op) -> float:
+    return op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
+
+
+def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(formation):
+    from rsb_common.integrity import seal_command, seal_heartbeat
+    from rsb_common.ros_adapter import qos_profile
+    from rsb_msgs.msg import Heartbeat, PlanarPose
+
+    op, truth, overheard, diag = (formation[k] for k in ("op", "truth", "overheard", "diag"))
+    node, rel = op.node, qos_profile("reliable")
+    rogue_cmd = [node.create_publisher(BarrelCommand, prefix + topics.barrel_topic(1, "command"), rel)
+                 for prefix in ("", topics.RADIO_PREFIX)]       # straight to the barrel, and through the radio model
+    rogue_hb = node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
+    if True:
         # the lead's last command to barrel 1 (the HOLD sent on DONE) acknowledged, as its /diagnostics says
         t_done = op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
         quiet = lambda: ("poses" in truth and len(op.status) == BARRELS and diag.get("stamp", 0) > t_done + 0.5  # noqa: E731
@@ -129,8 +160,48 @@ def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(tm
               f"{np.hypot(*(final - target)) * 100:.1f} cm from its new target")
         assert np.hypot(*(final - target)) < 0.10
         assert math.hypot(*(final - placed[0])) > 0.2
-    finally:
-        op.close()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err[-3000:]        # interrupted by the test, after which it stopped every node
+
+
+def test_a_struck_barrel_is_reported_at_once_and_re_placed(formation):
+    """The sim displaces the barrel nearest the shoulder 1 m towards it and turns it 0.5 rad."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    op, truth, levels, events = (formation[k] for k in ("op", "truth", "levels", "events"))
+    client = op.node.create_client(InjectFault, topics.SIM_FAULT_SERVICE)
+    assert client.wait_for_service(timeout_sec=30)
+    assert op.spin_until(lambda: op.state.phase == LeadState.PHASE_DONE and all(
+        b.guard == BarrelProgress.GUARD_OK for b in op.state.barrels), 120), [b.guard for b in op.state.barrels]
+    placed = truth["poses"].copy()
+    k = int(np.argmin(placed[:, 1]))
+    struck = op.state.barrels[k].barrel_id
+    reports = []                               # (stamp, guard) of the struck barrel in every LeadState
+    op.node.create_subscription(LeadState, topics.LEAD_STATE, lambda m: reports.append(
+        (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.barrels[k].guard, m.barrels[k].displacement)),
+        10)
+    req = InjectFault.Request(barrel_id=struck, kind=InjectFault.Request.DISPLACE)
+    req.pose.x, req.pose.y, req.pose.yaw = float(placed[k, 0]), float(placed[k, 1] - 1.0), 0.5
+    n_events = len(events)
+    fut = client.call_async(req)
+    assert op.spin_until(fut.done, 30) and fut.result().success, fut.result()
+    assert op.spin_until(lambda: any(g == BarrelProgress.GUARD_DISPLACED for _, g, _ in reports), 30), reports[-3:]
+    t_fault = next(e for e in events[n_events:] if e.kind == SimEvent.FAULT_INJECTED).header.stamp
+    t_fault = t_fault.sec + 1e-9 * t_fault.nanosec
+    t_report, _, dist = next(r for r in reports if r[1] == BarrelProgress.GUARD_DISPLACED)
+    scan_period = 1.0 / 37.5
+    print(f"barrel {struck} struck 1 m: reported displaced {dist:.2f} m after {(t_report - t_fault) * 1000:.0f} ms "
+          f"of sim time (scan period {scan_period * 1000:.1f} ms)")
+    assert 0.9 < dist < 1.1
+    assert t_report - t_fault <= scan_period + 0.05, (t_report, t_fault)   # the next scan, plus its transport
+    name = f"barrel_{struck}"
+    assert op.spin_until(lambda: name in levels and levels[name][0] == DiagnosticStatus.ERROR
+                         and "displaced" in levels[name][1], 10), levels.get(name)
+    assert levels[name][2] - t_fault <= scan_period + 0.05, levels[name]          # sent with the same scan
+    assert op.spin_until(lambda: op.state.phase == LeadState.PHASE_REPLACE, 30), op.state.phase
+    assert op.spin_until(lambda: op.state.phase in (LeadState.PHASE_DONE, LeadState.PHASE_FAILED,
+                                                    LeadState.PHASE_STOPPED), 300), op.state.phase
+    assert op.state.phase == LeadState.PHASE_DONE, op.state.reason
+    back = np.hypot(*(truth["poses"][k] - placed[k]))
+    final = op.state.barrels[k].final_error
+    print(f"re-placed: {final * 100:.1f} cm from its target, {back * 100:.1f} cm from where it stood before the strike")
+    assert final <= 0.05 and back < 0.10
+    assert not [e for e in events[n_events:] if e.kind == SimEvent.CONTACT]

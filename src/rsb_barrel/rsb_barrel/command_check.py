@@ -62,6 +62,8 @@ def check_command(cmd, barrel_id: int, last_accepted_seq: int, motion_enabled: b
            if abs(fields[k]) > limits.max_coordinate]
     if far:
         return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, f"{', '.join(far)} beyond +-{limits.max_coordinate:g} m")
+    if getattr(cmd, "reset_pose", False) and getattr(cmd, "relative", False):
+        return _reject(BarrelStatus.REJECT_OUT_OF_RANGE, "reset_pose with relative: a relative command has no pose")
     if cmd.mode in (BarrelCommand.MODE_MOVE, BarrelCommand.MODE_TURN_IN_PLACE):
         if not 0.0 < cmd.duration <= limits.max_duration:
             return _reject(BarrelStatus.REJECT_OUT_OF_RANGE,
@@ -82,7 +84,7 @@ def check_command(cmd, barrel_id: int, last_accepted_seq: int, motion_enabled: b
 
 def command_record(barrel_id: int, seq: int, mode: int, measured_pose, waypoint=None, duration: float = 0.0,
                    use_waypoint_yaw: bool = False, stamp=(0, 0), relative: bool = False,
-                   law: int = time_law.CUBIC):
+                   law: int = time_law.CUBIC, reset_pose: bool = False):
     """A sealed command with BarrelCommand's fields, for in-process use (harness, experiments, tests)."""
     def pose(p):
         return SimpleNamespace(x=float(p[0]), y=float(p[1]), yaw=float(p[2]) if len(p) > 2 else 0.0)
@@ -91,5 +93,5 @@ def command_record(barrel_id: int, seq: int, mode: int, measured_pose, waypoint=
                           barrel_id=barrel_id, seq=seq, mode=mode, measured_pose=pose(measured_pose),
                           waypoint=pose(waypoint if waypoint is not None else measured_pose),
                           use_waypoint_yaw=use_waypoint_yaw, relative=relative, duration=float(duration),
-                          time_law=law, crc32=0)
+                          time_law=law, reset_pose=reset_pose, crc32=0)
     return seal_command(cmd)

@@ -116,7 +116,11 @@ class LocalController:
             return self.reject(cmd.seq, verdict)
         self.last_accepted_seq = cmd.seq
         if not relative:
-            if self.pose_known:
+            if self.pose_known and getattr(cmd, "reset_pose", False):
+                self.log.append(("info", f"pose reset by the lead to ({measured[0]:.2f}, {measured[1]:.2f}), "
+                                         f"{math.hypot(measured[0] - self.odom.x, measured[1] - self.odom.y):.2f} m "
+                                         "from the odometry"))
+            elif self.pose_known:
                 gap = math.hypot(measured[0] - self.odom.x, measured[1] - self.odom.y)
                 if gap > self.cfg.discrepancy_threshold:
                     self._fault(BarrelStatus.FAULT_DISCREPANCY, f"odometry and lead's measurement disagree by {gap:.2f} m "

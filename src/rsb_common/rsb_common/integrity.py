@@ -49,8 +49,8 @@ def _command_body(cmd) -> bytes:
     return (_header(cmd.header)
             + struct.pack("<HQQI", cmd.barrel_id, getattr(cmd, "session", 0), getattr(cmd, "barrel_boot", 0), cmd.seq)
             + _pose(cmd.measured_pose) + _pose(cmd.waypoint)
-            + struct.pack("<?dB?B", bool(cmd.use_waypoint_yaw), cmd.duration, cmd.mode,
-                          bool(getattr(cmd, "relative", False)), cmd.time_law))
+            + struct.pack("<?dB?B?", bool(cmd.use_waypoint_yaw), cmd.duration, cmd.mode,
+                          bool(getattr(cmd, "relative", False)), cmd.time_law, bool(getattr(cmd, "reset_pose", False))))
 
 
 def _heartbeat_body(hb) -> bytes:

@@ -42,7 +42,9 @@ class FieldResult:
 
 def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: OdometryErrors = OdometryErrors(),
                    controller=ControllerConfig, deploy: DeployConfig = DeployConfig(), max_time: float = 120.0,
-                   seed: int | None = None, trace=None, retrieve: bool = False) -> FieldResult:
+                   seed: int | None = None, trace=None, retrieve: bool = False, guard_for: float = 0.0) -> FieldResult:
+    """The field test in process. guard_for: seconds the run goes on once done (the formation guard watches;
+    `trace` may strike a barrel), restarted whenever the lead re-places one and is done again."""
     ids = scenario.barrel_ids()
     ctls = [LocalController(controller(barrel_id=i)) for i in ids]
     h = Harness([b.pose for b in scenario.barrels], ctls, plant, errors)
@@ -60,9 +62,12 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
     radius = scenario.robot.radius
     times, truth = [], []
     angles = lp.angles()
+    done_at = None
     while h.t < max_time:
         now = h.t
-        if dep.phase in (FAILED, STOPPED) or (dep.phase == DONE and (not retrieve or deployed is not None)):
+        finished = dep.phase == DONE and (not retrieve or deployed is not None)
+        done_at = (now if done_at is None else done_at) if finished else None
+        if dep.phase in (FAILED, STOPPED) or (finished and now - done_at >= guard_for):
             break
         if dep.phase == DONE and retrieve:                      # back to the start poses (/lead/retrieve)
             deployed = dep
@@ -80,7 +85,7 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
             seq[cmd.barrel_id] += 1
             rec = command_record(cmd.barrel_id, seq[cmd.barrel_id], cmd.mode, cmd.measured, cmd.waypoint,
                                  cmd.duration, use_waypoint_yaw=cmd.use_waypoint_yaw, relative=cmd.relative,
-                                 law=cmd.time_law)
+                                 law=cmd.time_law, reset_pose=cmd.reset_pose)
             ctls[index[cmd.barrel_id]].on_command(now, rec)
         for k, i in enumerate(ids):
             dep.on_status(now, i, ctls[k].fault_flags)

@@ -18,4 +18,7 @@ lead_node:
     planner_mode: prioritized     # prioritized (one order of the barrels, repaired) | exhaustive (thesis 3.4.5, N <= 6)
     time_law: trapezoid           # cubic (thesis eq. 4-8) | trapezoid: how every segment is spread over its
                                   # duration, in the plan and in each BarrelCommand (rsb_common/time_law.py)
+    guard_tolerance: 0.15         # m, after done: a barrel farther than this from its place is displaced (re-placed)
+    guard_search_radius: 3.0      # m, after done: a lost barrel is looked for this far around its place
+    guard_max_replacements: 3     # re-placements after one deployment; beyond that the lead only reports
     key_file: ""                  # required: the work zone's radio key (hex, mode 0600; docs/security.md)

@@ -14,7 +14,11 @@ the commands tick() returns; the in-process field test drives the same object. P
   lost_timeout, or a barrel's fault flag stops everything (the caller turns run-enable off);
 - correct: after the plan, short MOVEs from fresh fixes to the targets, one per period, until
   every barrel is within final_tolerance or max_corrections rounds were tried;
-- done, or failed / stopped with the reason.
+- done, or failed / stopped with the reason;
+- guard, once done (formation_guard): every scan, each barrel is in place, displaced (beyond
+  guard tolerance) or missing; a displaced barrel that is seen is re-placed (replace: it is nudged
+  straight ahead for its heading, as in identification, then plan, execute and correct again from
+  the known barrels); a missing one is reported and the others hold.
 """
 from __future__ import annotations
 
@@ -27,6 +31,7 @@ from rsb_common import time_law
 from rsb_common.geometry import inside_or_near, wrap_angle
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, LeadState
 
+from . import formation_guard as fg
 from .lead_interfaces import PHASE_NAMES
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
 
@@ -34,9 +39,11 @@ from .localization import HeadingEstimator, IdentificationError, Identifier, ass
 STOP_FAULTS = BarrelStatus.FAULT_DISCREPANCY | BarrelStatus.FAULT_WHEEL_STATE_STALE
 
 # Phase names of the LeadState.PHASE_* codes (lead_interfaces.PHASE_NAMES: the one mapping).
-IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE = (PHASE_NAMES[c] for c in (
+IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE, REPLACE = (PHASE_NAMES[c] for c in (
     LeadState.PHASE_IDENTIFY, LeadState.PHASE_PLAN, LeadState.PHASE_EXECUTE, LeadState.PHASE_CORRECT,
-    LeadState.PHASE_DONE, LeadState.PHASE_FAILED, LeadState.PHASE_STOPPED, LeadState.PHASE_IDLE))
+    LeadState.PHASE_DONE, LeadState.PHASE_FAILED, LeadState.PHASE_STOPPED, LeadState.PHASE_IDLE,
+    LeadState.PHASE_REPLACE))
+ACTIVE = (IDENTIFY, PLAN, EXECUTE, CORRECT, REPLACE)     # a fault or an operator's stop stops these
 
 
 @dataclass(frozen=True)
@@ -55,6 +62,7 @@ class DeployConfig:
     settle: float = 1.0               # s after the last period before the first correction fix
     tangent_waypoints: bool = True    # MOVEs impose the path's heading at the waypoint (order-3 local path)
     time_law: int = time_law.TRAPEZOID  # in every command; the same as the plan's (PlannerConfig.time_law)
+    guard: fg.GuardConfig = fg.GuardConfig()   # after done: tolerance, search radius, re-placements
 
 
 @dataclass
@@ -67,6 +75,7 @@ class Command:
     relative: bool = False
     use_waypoint_yaw: bool = False    # order-3 local path: arrive tangent to the global path
     time_law: int = time_law.TRAPEZOID  # stamped by Deployment.tick with DeployConfig.time_law
+    reset_pose: bool = False          # the barrel takes `measured` without its discrepancy check (re-placement)
 
 
 @dataclass
@@ -106,6 +115,12 @@ class Deployment:
         self.max_deviation = 0.0
         self.final_errors = {}            # id -> m, fix to target, once corrections ended
         self.samples = None               # plan sampled at 0.1 s for monitoring
+        self.places = None                # {id: (x, y)} once done: what the formation guard watches
+        self.guard = {}                   # {id: formation_guard.Verdict} of the latest scan while done
+        self.guard_changed = False        # a verdict changed in the latest scan (the caller reports at once)
+        self.replacements = 0
+        self._replace = None              # the re-placement in progress: ids, index, nudge end, fix before
+        self._guard_note = None           # why the guard does not re-place (logged once)
 
     # -- inputs -----------------------------------------------------------------------------
     def start(self, now: float, tracks: dict | None = None) -> None:
@@ -131,7 +146,7 @@ class Deployment:
             tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
 
     def on_status(self, now: float, barrel_id: int, fault_flags: int) -> None:
-        if fault_flags & STOP_FAULTS and self.phase in (IDENTIFY, PLAN, EXECUTE, CORRECT):
+        if fault_flags & STOP_FAULTS and self.phase in ACTIVE:
             self.stop(now, f"barrel {barrel_id} reports fault flags 0x{fault_flags:x}")
 
     def on_scan(self, now: float, detections) -> None:
@@ -152,18 +167,41 @@ class Deployment:
                 tr.heading.update((d.x, d.y), tr.odom_yaw, reverse=self._reversing(i, now))
             elif tr.heading.heading is not None:       # follow the odometry's rotation only, restart the chord
                 tr.heading.reanchor((d.x, d.y), tr.odom_yaw)
+        if self.phase == DONE and self.places:
+            self._guard_scan(now, assoc)
         self._monitor(now)
+
+    def _guard_scan(self, now: float, assoc) -> None:
+        """The formation guard on this scan: find barrels the association lost near their places, judge all."""
+        g = self.cfg.guard
+        lost = {i: self.places[i] for i in self.ids if i not in assoc.matches}
+        for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
+                                 g.search_radius).items():
+            tr, d = self.tracks[i], self._detections[j]
+            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
+        seen = {i: self.tracks[i].fix if self.tracks[i].fix_time == now else None for i in self.ids}
+        verdicts = fg.judge(self.places, seen, g.tolerance)
+        before = {i: v.state for i, v in self.guard.items()}
+        self.guard_changed = {i: v.state for i, v in verdicts.items()} != before
+        for i, v in verdicts.items():
+            if v.state != before.get(i, fg.OK):
+                self.log.append(("error" if v.state != fg.OK else "info", v.describe(i, g.tolerance)))
+        self.guard = verdicts
 
     # -- the sequence -----------------------------------------------------------------------
     def tick(self, now: float) -> list:
         """Commands to send now, each with the deployment's time law."""
-        step = {IDENTIFY: self._identify, PLAN: self._await_plan, EXECUTE: self._execute, CORRECT: self._correct}
+        step = {IDENTIFY: self._identify, PLAN: self._await_plan, EXECUTE: self._execute, CORRECT: self._correct,
+                DONE: self._guard_tick, REPLACE: self._replace_tick}
         out = step[self.phase](now) if self.phase in step else []
         for c in out:
             c.time_law = self.cfg.time_law
         return out
 
     def _enter(self, phase: str, now: float) -> None:
+        if phase == DONE:                 # the guard watches the targets from the next scan on
+            self.places = {i: tuple(map(float, self.plan.targets[i])) for i in self.ids}
+            self.guard, self._guard_note, self.reason = {}, None, ""
         self.phase, self._phase_since = phase, now
         self.events.append((now, phase))
         self.log.append(("info", f"deployment: {phase}" + (f" ({self.reason})" if self.reason else "")))
@@ -333,6 +371,65 @@ class Deployment:
         self.log.append(("info", f"correction {self._corrections}: " + ", ".join(
             f"{i}: {e * 100:.1f} cm" for i, e in errors.items())))
         return out
+
+    # -- after done: the formation guard's policy ----------------------------------------------
+    def _guard_tick(self, now: float) -> list:
+        """Re-place the displaced barrels when every barrel is seen; else report (once) and hold."""
+        g = self.cfg.guard
+        displaced = sorted(i for i, v in self.guard.items() if v.state == fg.DISPLACED)
+        missing = sorted(i for i, v in self.guard.items() if v.state == fg.MISSING)
+        note = None
+        if displaced and missing:
+            note = f"barrels {displaced} displaced but {missing} missing: not re-placing, the others hold"
+        elif displaced and self.replacements >= g.max_replacements:
+            note = f"barrels {displaced} displaced after {self.replacements} re-placements: reported, not re-placed"
+        if note or not displaced:
+            if note and note != self._guard_note:
+                self.log.append(("error", note))
+            self._guard_note = note
+            return []
+        self.replacements += 1
+        self.reason = "re-placing displaced " + ", ".join(self.guard[i].describe(i, g.tolerance) for i in displaced)
+        self._replace = {"ids": displaced, "k": 0, "end": None, "before": None}
+        self._enter(REPLACE, now)
+        return self._replace_tick(now)
+
+    def _replace_tick(self, now: float) -> list:
+        """Nudge each displaced barrel straight ahead (its heading is unknown after a strike), then plan again."""
+        cfg, r = self.cfg, self._replace
+        if r["end"] is None:
+            if r["k"] >= len(r["ids"]):
+                self._corrections, self.final_errors = 0, {}
+                self._enter(PLAN, now)
+                return self._begin_plan()
+            i = r["ids"][r["k"]]
+            r["before"], r["end"] = self.tracks[i].fix, now + cfg.nudge_duration + cfg.nudge_settle
+            return [Command(i, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0),
+                            cfg.nudge_duration, True)]
+        i, tr = r["ids"][r["k"]], self.tracks[r["ids"][r["k"]]]
+        if now < r["end"] or self._scan_time < r["end"]:
+            return []
+        if tr.fix_time < r["end"]:
+            if now - r["end"] > cfg.identify_timeout:
+                self._fail(now, f"re-placing barrel {i}: not seen after its nudge")
+                return [self._hold(j) for j in self.ids]
+            return []
+        moved = np.subtract(tr.fix, r["before"])
+        if math.hypot(*moved) < 0.6 * cfg.nudge_distance:
+            self._fail(now, f"re-placing barrel {i}: it moved {math.hypot(*moved) * 100:.1f} cm on its "
+                            f"{cfg.nudge_distance * 100:.0f} cm nudge (stuck, or not the barrel seen there)")
+            return [self._hold(j) for j in self.ids]
+        tr.heading = HeadingEstimator()
+        tr.heading.heading, tr.heading.variance = math.atan2(moved[1], moved[0]), (0.005 / 0.15) ** 2 * 2
+        tr.heading.update(tuple(tr.fix), tr.odom_yaw)
+        self.log.append(("info", f"barrel {i} re-identified at ({tr.fix[0]:.2f}, {tr.fix[1]:.2f}), heading "
+                                 f"{math.degrees(tr.heading.heading):.0f} deg"))
+        r["k"], r["end"] = r["k"] + 1, None
+        # its odometry still believes the old place: a HOLD that resets it, so the discrepancy check (which would
+        # rightly fire on a barrel moved without a command) does not stop the re-placement the lead has ordered
+        hold = self._hold(i)
+        hold.reset_pose = True
+        return [hold]
 
     # -- helpers ----------------------------------------------------------------------------
     def _hold(self, i: int) -> Command:

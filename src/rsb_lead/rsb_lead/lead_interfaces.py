@@ -52,6 +52,9 @@ def barrel_progress(dep, now: float, statuses: dict) -> list:
         else:
             b.fix = PlanarPose(x=math.nan, y=math.nan, yaw=math.nan)
             b.fix_age = math.inf
+        verdict = dep.guard.get(i)
+        b.guard = verdict.state if verdict is not None else BarrelProgress.GUARD_NONE
+        b.displacement = float(verdict.distance) if verdict is not None else math.nan
         if st is not None:
             b.barrel_state, b.fault_flags = st.state, st.fault_flags
             b.last_reject_reason, b.last_reject_detail = st.last_reject_reason, st.last_reject_detail

@@ -44,6 +44,7 @@ from rsb_msgs.action import Deploy
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, LeadState
 from rsb_msgs.msg import Plan as PlanMsg
 
+from . import formation_guard as fg
 from .command_link import Link
 from .coordination_space import MODES
 from .deployment import DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
@@ -86,7 +87,9 @@ class LeadNode(Node):
         self.planner_cfg = config_for(self.scenario, period=p["command_period"], time_law=law, mode=p["planner_mode"])
         self.deploy_cfg = DeployConfig(period=p["command_period"], time_law=law, deviation_limit=p["deviation_limit"],
                                        final_tolerance=p["final_tolerance"], max_corrections=p["max_corrections"],
-                                       gate=p["association_gate"])
+                                       gate=p["association_gate"],
+                                       guard=fg.GuardConfig(p["guard_tolerance"], p["guard_search_radius"],
+                                                            p["guard_max_replacements"]))
         self.pool = _worker_pool()
         self._plan_bytes = None          # future of the serialized Plan message (worker)
         self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None), self.scenario.world.work_area)
@@ -129,14 +132,18 @@ class LeadNode(Node):
                     "ack_timeout": 1.0, "max_retransmissions": 3, "diagnostics_rate": 1.0,
                     "reenable_pulse": 0.5, "command_topic_prefix": "", "autostart": True,
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
-                    "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": ""}
+                    "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": "",
+                    "guard_tolerance": 0.15, "guard_search_radius": 3.0, "guard_max_replacements": 3}
         p = declare_params(self, defaults)
         if p["planner_mode"] not in MODES:
             raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
         require_positive(p, ("command_period", "heartbeat_rate", "ack_timeout", "diagnostics_rate", "reenable_pulse",
-                             "deviation_limit", "final_tolerance", "association_gate"))
+                             "deviation_limit", "final_tolerance", "association_gate", "guard_tolerance",
+                             "guard_search_radius"))
         if p["max_retransmissions"] < 0:
             raise ParameterInvalid(f"max_retransmissions must be >= 0, got {p['max_retransmissions']}")
+        if p["guard_max_replacements"] < 0:
+            raise ParameterInvalid(f"guard_max_replacements must be >= 0, got {p['guard_max_replacements']}")
         if p["max_corrections"] < 0:
             raise ParameterInvalid(f"max_corrections must be >= 0, got {p['max_corrections']}")
         try:
@@ -351,6 +358,11 @@ class LeadNode(Node):
         res = self.localizer.detect(msg.ranges, msg.angle_min, msg.angle_max, msg.angle_increment, msg.range_min,
                                     msg.range_max)
         self.deployment.on_scan(now, res.detections)
+        if self.deployment.guard_changed:       # the formation guard's news goes out with this scan
+            self.deployment.guard_changed = False
+            self._report()
+            self._publish_state()
+            self._diagnostics(state=False)
         fixes = PoseArray()
         fixes.header.stamp, fixes.header.frame_id = msg.header.stamp, topics.MAP_FRAME
         for i in self.ids:
@@ -386,7 +398,8 @@ class LeadNode(Node):
             self.get_logger().warn(f"barrel {c.barrel_id}: seq {link.seq} never acknowledged")
         cmd = BarrelCommand(barrel_id=c.barrel_id, session=self.session, barrel_boot=link.boot_id,
                             seq=link.issue(self._now()), mode=c.mode, duration=float(c.duration),
-                            use_waypoint_yaw=c.use_waypoint_yaw, relative=c.relative, time_law=c.time_law)
+                            use_waypoint_yaw=c.use_waypoint_yaw, relative=c.relative, time_law=c.time_law,
+                            reset_pose=c.reset_pose)
         cmd.header.stamp = self.get_clock().now().to_msg()
         cmd.header.frame_id = topics.MAP_FRAME
         pose_to_msg(c.measured, cmd.measured_pose)
@@ -458,8 +471,9 @@ class LeadNode(Node):
             arr.markers.append(m)
         self.marker_pub.publish(arr)
 
-    def _diagnostics(self) -> None:
-        self._publish_state()
+    def _diagnostics(self, state: bool = True) -> None:
+        if state:
+            self._publish_state()
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         d = self.deployment
@@ -482,6 +496,8 @@ class LeadNode(Node):
                     f" ({forged} that did not authenticate: another key?)" if forged else "")
             elif st.fault_flags & STOP_FAULTS or st.state == BarrelStatus.STATE_FAULT:
                 s.level, s.message = DiagnosticStatus.ERROR, f"fault flags 0x{st.fault_flags:x}"
+            elif i in d.guard and d.guard[i].state in (fg.DISPLACED, fg.MISSING):
+                s.level, s.message = DiagnosticStatus.ERROR, d.guard[i].describe(i, d.cfg.guard.tolerance)
             elif st.auth_rejected or forged:
                 s.level, s.message = DiagnosticStatus.WARN, (f"radio: {st.auth_rejected} forged or replayed messages "
                                                              f"rejected by the barrel, {forged} forged statuses")

@@ -22,6 +22,8 @@ bool use_waypoint_yaw          # true: final heading waypoint.yaw is imposed (or
 bool relative                  # true: no lead fix (identification at start): measured_pose is ignored, the barrel
                                # keeps its odometry (no reset, no discrepancy check) and waypoint is in its own
                                # frame {R} (x forward, y left, yaw relative)
+bool reset_pose                # true: measured_pose replaces the odometry without the discrepancy check (the lead
+                               # re-placing a barrel it saw displaced, e.g. struck); never with relative
 float64 duration               # s, time allotted to the segment (> 0 for MOVE/TURN_IN_PLACE)
 uint8 mode                     # MODE_*
 uint8 time_law                 # TIME_LAW_*: how the segment's path (or turn) is spread over `duration`

@@ -9,6 +9,7 @@ uint8 PHASE_CORRECT = 4        # final corrections toward the targets
 uint8 PHASE_DONE = 5           # every barrel placed within final_tolerance
 uint8 PHASE_FAILED = 6         # the goal could not be reached (reason says why); nothing moves
 uint8 PHASE_STOPPED = 7        # global stop: run-enable off (deviation, lost barrel, fault, operator, cancel)
+uint8 PHASE_REPLACE = 8        # after done: a displaced barrel is nudged for its heading, then re-planned to its place
 
 std_msgs/Header header         # stamp: lead clock; frame_id: "map"
 uint8 phase                    # PHASE_*
