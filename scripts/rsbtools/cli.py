@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--idle", action="store_true",
                    help="the lead does not deploy (plumbing runs); without it the run ends when the deployment "
                         "does and exits 0 only if it completed")
+    r.add_argument("--keep-going", action="store_true",
+                   help="once sim time runs, a node that dies (or is killed) is recorded (log, run.json) and the "
+                        "simulator and the other nodes run on, so the barrels' own watchdog acts; exits 1 at the end")
     r.add_argument("--stay", action="store_true",
                    help="run on to --duration after the deployment ends (for operator commands: rsb lead ...); "
                         "without a duration, until Ctrl-C")

@@ -44,6 +44,7 @@ class RunConfig:
     stay: bool = False           # run to the duration even after the deployment ended (operator commands follow)
     planner: str = "prioritized"  # the lead's planner_mode
     fleet: bool = False          # every barrel controller in one barrel_fleet process (simulation of many)
+    keep_going: bool = False     # once sim time runs, a node that dies is recorded and the others run on
 
     @property
     def log_dir(self) -> Path:
@@ -178,6 +179,8 @@ class Supervisor:
         self.end = RunEnd(len(cfg.barrel_ids), cfg.duration, cfg.idle, cfg.stay)
         self.sim_t = 0.0
         self.t0 = time.monotonic()
+        self.t_start = None              # wall time sim time started
+        self.died = {}                   # --keep-going: name -> {code, sim_time, wall_s} of nodes that died
         self.result: RunResult | None = None
 
     # -- steps ---------------------------------------------------------------------------------
@@ -201,10 +204,14 @@ class Supervisor:
         for name, argv in _commands(cfg):
             self.children.append(Child(name, argv, self.env, cfg.log_dir, echo=cfg.echo))
         self.result.pids = {c.name: c.pid for c in self.children}
+        self._write_run_json()
+
+    def _write_run_json(self) -> None:
+        cfg = self.cfg
         write_json_atomic(cfg.log_dir / "run.json", {
             "domain_id": self.lease.domain_id, "pids": self.result.pids, "bag": str(cfg.bag),
             "scenario": str(cfg.scenario_path), "barrel_ids": cfg.barrel_ids, "supervisor_pid": os.getpid(),
-            "key_file": str(cfg.key_file)})
+            "key_file": str(cfg.key_file), "died": self.died})
 
     def _open_node(self) -> None:
         import rclpy
@@ -240,8 +247,16 @@ class Supervisor:
         if self.interrupted is not None:
             raise Interrupted(f"interrupted by {signal.Signals(self.interrupted).name}")
         for c in self.children:
-            if not c.alive:
+            if c.alive or c.name in self.died:
+                continue
+            if not (self.cfg.keep_going and self.t_start is not None):
                 raise RunError(f"{c.name} exited with code {c.poll()} during the run; last lines:\n{c.tail()}")
+            # --keep-going: the simulator's plant and every other node run on (the barrels' own watchdog acts)
+            t = self.clock.get("t")
+            self.died[c.name] = {"code": c.poll(), "sim_time": t, "wall_s": round(time.monotonic() - self.t0, 3)}
+            self.log(f"[rsb run] {c.name} exited with code {c.poll()} at sim time "
+                     f"{'-' if t is None else f'{t:.2f}'} s; --keep-going: the others run on")
+            self._write_run_json()
 
     def _call(self, service: str):
         from std_srvs.srv import Trigger
@@ -389,6 +404,7 @@ def main_run(args) -> int:
         cfg.stay = bool(getattr(args, "stay", False))
         cfg.planner = getattr(args, "planner", None) or "prioritized"
         cfg.fleet = bool(getattr(args, "fleet", False))
+        cfg.keep_going = bool(getattr(args, "keep_going", False))
     except (RunError, rosenv.EnvError) as exc:
         print(f"rsb run: error: {exc}", file=sys.stderr)
         return 1
