@@ -1,12 +1,14 @@
 """rosbag2 files with rosbags: the typestore with our rsb_msgs types, bag summaries (`rsb info`)."""
 from __future__ import annotations
 
+import struct
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import ReaderError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from . import paths
@@ -92,16 +94,39 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
+# What rosbags raises on a damaged file (found by tests/test_fuzz.py): its own errors, and on a corrupt length or
+# string field a huge allocation, an index overflow, a short unpack or a bad UTF-8 name. No metadata.yaml: the
+# recorder never closed the bag.
+DAMAGE = (AnyReaderError, ReaderError, FileNotFoundError, MemoryError, OverflowError, struct.error, UnicodeDecodeError)
+
+
+class _Reader:
+    """An open AnyReader whose messages() turns damage met while reading into DamagedBag."""
+
+    def __init__(self, reader, bag: Path):
+        self._reader, self._bag = reader, bag
+
+    def __getattr__(self, name):
+        return getattr(self._reader, name)
+
+    def messages(self, *args, **kwargs):
+        try:
+            yield from self._reader.messages(*args, **kwargs)
+        except DAMAGE as exc:
+            raise open_error(self._bag, exc) from None
+
+
 @contextmanager
 def open_reader(bag: Path):
-    """rosbags' AnyReader of the bag, open; a bag it cannot open (cut short) raises DamagedBag in one line."""
-    reader = AnyReader([Path(bag)], default_typestore=typestore())
+    """rosbags' AnyReader of the bag, open; a bag it cannot open or read to its end (cut short, corrupt) raises
+    DamagedBag in one line."""
     try:
+        reader = AnyReader([Path(bag)], default_typestore=typestore())
         reader.open()
-    except AnyReaderError as exc:
+    except DAMAGE as exc:
         raise open_error(Path(bag), exc) from None
     try:
-        yield reader
+        yield _Reader(reader, Path(bag))
     finally:
         reader.close()
 
@@ -114,7 +139,8 @@ def open_error(bag: Path, exc: Exception) -> DamagedBag:
     """The one-line error for a bag rosbags cannot open."""
     hint = (f"; `rsb bag recover {bag} OUT` rewrites its readable records into a new bag"
             if any(Path(bag).glob("*.mcap")) else "")
-    return DamagedBag(f"{bag}: the bag cannot be read ({exc}){hint}")
+    what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return DamagedBag(f"{bag}: the bag cannot be read ({what}){hint}")
 
 
 def recover(src: Path, dst: Path) -> dict:

@@ -97,5 +97,17 @@ class RadioGuard:
         if v is not None:
             ctl.reject(cmd.seq, v)
             return self._count(v, heartbeat=False)
-        self._follow(cmd.session, ctl)
-        return self._count(ctl.on_command(now, cmd), heartbeat=False)
+        if cmd.session == self.session:
+            return self._count(ctl.on_command(now, cmd), heartbeat=False)
+        # A newer session (a restarted lead) is followed only if its command is accepted: a rejected command,
+        # even an authentic one, changes nothing the barrel accepts next.
+        kept = (ctl.last_accepted_seq, ctl.watchdog.last_counter)
+        ctl.last_accepted_seq = 0
+        v = ctl.on_command(now, cmd)
+        if v.accepted:
+            ctl.last_accepted_seq = kept[0]
+            self._follow(cmd.session, ctl)
+            ctl.last_accepted_seq = cmd.seq
+        else:
+            ctl.last_accepted_seq = kept[0]
+        return self._count(v, heartbeat=False)
