@@ -133,3 +133,9 @@ class Operator:
         import rclpy
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.ctx)
+
+
+def report(fault: str, expected: str, reaction_s: float, moved_m: float, collisions: int, ok: bool) -> None:
+    """One row of the reliability table, printed for `scripts/rsb reliability` (pytest -s)."""
+    print("RELIABILITY " + json.dumps({"fault": fault, "expected": expected, "reaction_s": reaction_s,
+                                       "moved_m": moved_m, "collisions": collisions, "ok": bool(ok)}), flush=True)

@@ -18,7 +18,7 @@ import pytest
 from rsb_common import topics
 from rsb_msgs.msg import BarrelStatus, LeadState
 
-from runhelpers import Operator, bag_messages, start_run, wait_for_json
+from runhelpers import Operator, bag_messages, report, start_run, wait_for_json
 
 pytestmark = [pytest.mark.graph, pytest.mark.faults]
 
@@ -26,12 +26,6 @@ BARRELS = 5
 HEARTBEAT_TIMEOUT = 0.5        # s, barrel.yaml
 CONTROL_PERIOD = 0.05          # s, barrel.yaml
 REACTION_LIMIT = 0.6           # s: the timeout, one control cycle and the heartbeat period (issue 11)
-
-
-def report(fault: str, expected: str, reaction_s: float, moved_m: float, collisions: int, ok: bool) -> None:
-    """One row of the reliability table, printed for `scripts/rsb reliability` (pytest -s)."""
-    print("RELIABILITY " + json.dumps({"fault": fault, "expected": expected, "reaction_s": reaction_s,
-                                       "moved_m": moved_m, "collisions": collisions, "ok": bool(ok)}), flush=True)
 
 
 def _stamp(h) -> float:

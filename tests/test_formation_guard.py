@@ -15,6 +15,7 @@ from rsb_lead.deployment import DONE, REPLACE
 from rsbtools.experiments import configured_controller, configured_plant
 
 from conftest import REPO
+from runhelpers import report
 
 SCENARIO = REPO / "scenarios" / "lane_closure_field_test.yaml"
 
@@ -71,12 +72,15 @@ def test_a_struck_barrel_is_reported_at_the_next_scan_and_re_placed():
           f"{r.final_errors[3] * 100:.1f} cm, phases {seen['phases']}")
 
 
+@pytest.mark.faults
 def test_a_barrel_carried_away_is_reported_missing_and_nothing_moves():
     def strike(h, k):
         h.plant.displace(k, (-50.0, -50.0, 0.0))                  # out of the laser's view and the work area
     r, seen = _field(strike, guard_for=10.0)
     assert seen["verdict"].state == fg.MISSING
     assert seen["reported"] - seen["struck"] <= 0.05 + 1e-9
+    report("a placed barrel carried away (in process)", "reported missing at the next scan; the others hold",
+           seen["reported"] - seen["struck"], None, 0, seen["verdict"].state == fg.MISSING)
     assert REPLACE not in seen["phases"][seen["phases"].index(DONE):]
     dep = seen["dep"]
     assert dep.phase == DONE and dep.guard[3].state == fg.MISSING

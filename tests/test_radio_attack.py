@@ -22,9 +22,9 @@ from rsb_common import topics
 from rsb_msgs.msg import BarrelCommand, BarrelProgress, BarrelStatus, LeadState, SimEvent
 from rsb_msgs.srv import InjectFault
 
-from runhelpers import Operator, start_run, wait_for_json
+from runhelpers import Operator, report, start_run, wait_for_json
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.faults]
 
 BARRELS = 5
 FORGED_SEQ = 4_000_000_000
@@ -134,6 +134,9 @@ def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(fo
               f"heartbeats: largest motion "
               f"{moved.max() * 100:.2f} cm; barrel 1 rejected {st1.commands_rejected} commands "
               f"({st1.auth_rejected} forged or replayed), {st1.heartbeats_rejected} heartbeats")
+        report("forged relative MOVE 1.5 m, replayed commands, forged heartbeat pair", "all rejected and counted; "
+               "no barrel moves", None, float(moved.max()), 0,
+               moved.max() < 0.01 and st1.last_accepted_seq == seq_before and st1.auth_rejected >= expected)
         assert moved.max() < 0.01, moved
         assert st1.last_accepted_seq == seq_before and st1.session == session       # nothing it accepts changed
         assert st1.auth_rejected >= expected and st1.heartbeats_rejected >= 1, st1
@@ -203,5 +206,9 @@ def test_a_struck_barrel_is_reported_at_once_and_re_placed(formation):
     back = np.hypot(*(truth["poses"][k] - placed[k]))
     final = op.state.barrels[k].final_error
     print(f"re-placed: {final * 100:.1f} cm from its target, {back * 100:.1f} cm from where it stood before the strike")
-    assert final <= 0.05 and back < 0.10
-    assert not [e for e in events[n_events:] if e.kind == SimEvent.CONTACT]
+    others = float(np.max(np.hypot(*np.delete(truth["poses"] - placed, k, axis=0).T)))
+    contacts = len([e for e in events[n_events:] if e.kind == SimEvent.CONTACT])
+    report("a placed barrel struck 1 m", "reported at the next scan, re-placed; the others hold", t_report - t_fault,
+           others, contacts, final <= 0.05 and back < 0.10 and contacts == 0 and others < 0.02)
+    assert final <= 0.05 and back < 0.10 and others < 0.02
+    assert contacts == 0

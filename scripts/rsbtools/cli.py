@@ -18,6 +18,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser("setup", help="create .venv/, install pinned wheels, build rsb_msgs (idempotent)")
 
+    rl = sub.add_parser("reliability", help="run the fault suite (pytest -m faults) and print its table: fault, "
+                                            "expected reaction, reaction time, distance moved, contacts, verdict")
+    rl.add_argument("pytest_args", nargs="*", help="more pytest arguments (e.g. -k lead)")
     sub.add_parser("test", help="run the whole pytest suite (sets up first when needed); "
                    "further arguments go to pytest")
 
@@ -292,6 +295,9 @@ def main(argv) -> int:
     if args.command == "experiment":
         from .experiments import EXPERIMENTS
         return _registry_command(args, EXPERIMENTS)
+    if args.command == "reliability":
+        from .reliability import main_reliability
+        return main_reliability(args)
     if args.command == "test":
         code = _test(extra)
         print(f"[rsb test] total time {time.time() - started:.1f} s (set-up included), exit {code}")
