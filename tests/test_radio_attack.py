@@ -11,6 +11,7 @@ struck.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 import signal
@@ -39,7 +40,7 @@ def formation(tmp_path_factory, ros_domain):
     from rsb_common.ros_adapter import qos_profile
 
     bag = tmp_path_factory.mktemp("formation") / "bag"
-    proc = start_run(bag, "--duration", 900, "--stay", idle=False)
+    proc = start_run(bag, "--duration", 900, "--stay", "--keep-going", idle=False)
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
     op = Operator(info["domain_id"], BARRELS)
@@ -47,8 +48,11 @@ def formation(tmp_path_factory, ros_domain):
     truth, overheard, diag, events, levels = {}, [], {}, [], {}
     node.create_subscription(PoseArray, topics.GROUND_TRUTH, lambda m: truth.update(
         poses=np.array([(p.position.x, p.position.y) for p in m.poses])), rel)
-    node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(1, "command"),
-                             overheard.append, rel)            # the lead's commands to barrel 1, as a sniffer hears
+    heard = {i: [] for i in range(1, BARRELS + 1)}                # the lead's commands, as a sniffer hears them
+    for i in heard:
+        node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(i, "command"),
+                                 heard[i].append, rel)
+    overheard = heard[1]
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda d: diag.update(
         {st.name: {kv.key: kv.value for kv in st.values} for st in d.status},
         stamp=d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec) if any(st.name == "lead" for st in d.status)
@@ -62,7 +66,7 @@ def formation(tmp_path_factory, ros_domain):
         assert op.spin_until(lambda: phase() in (LeadState.PHASE_DONE, LeadState.PHASE_FAILED)), phase()
         assert phase() == LeadState.PHASE_DONE, op.state.reason
         yield {"op": op, "truth": truth, "overheard": overheard, "diag": diag, "events": events, "info": info,
-               "levels": levels}
+               "levels": levels, "heard": heard, "bag": bag}
     finally:
         op.close()
         proc.send_signal(signal.SIGINT)
@@ -74,10 +78,29 @@ def _now(op) -> float:
     return op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
 
 
+def _move_by_goal(op, truth, barrel_id: int, step: float = 0.3):
+    """A Deploy goal that keeps every barrel where it stands but moves one `step` m away from its nearest
+    neighbour; returns (the result, its target, its ground truth before)."""
+    from rsb_msgs.msg import PlanarPose
+    fixes = {b.barrel_id: (b.fix.x, b.fix.y) for b in op.state.barrels}
+    k = sorted(fixes).index(barrel_id)
+    before = truth["poses"][k].copy()
+    here = np.array(fixes[barrel_id])
+    nearest = min((np.array(p) for i, p in fixes.items() if i != barrel_id), key=lambda p: np.hypot(*(p - here)))
+    away = (here - nearest) / np.hypot(*(here - nearest))
+    target = here + step * away
+    goal = op.Deploy.Goal(kind=op.Deploy.Goal.KIND_TARGETS, target_ids=list(fixes),
+                          targets=[PlanarPose(x=float(t[0]), y=float(t[1])) for t in
+                                   (target if i == barrel_id else fixes[i] for i in fixes)])
+    h = op.send(goal)
+    assert h.accepted
+    return op.result(h).result, target, before
+
+
 def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(formation):
     from rsb_common.integrity import seal_command, seal_heartbeat
     from rsb_common.ros_adapter import qos_profile
-    from rsb_msgs.msg import Heartbeat, PlanarPose
+    from rsb_msgs.msg import Heartbeat
 
     op, truth, overheard, diag = (formation[k] for k in ("op", "truth", "overheard", "diag"))
     node, rel = op.node, qos_profile("reliable")
@@ -145,17 +168,7 @@ def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(fo
         assert op.spin_until(lambda: int(diag.get("barrel_1", {}).get("auth_rejected", "0")) >= expected, 30), diag
 
         # 4. the lead still commands barrel 1: a goal moving it 0.3 m away from its nearest neighbour
-        fixes = {b.barrel_id: (b.fix.x, b.fix.y) for b in op.state.barrels}
-        here = np.array(fixes[1])
-        nearest = min((np.array(p) for i, p in fixes.items() if i != 1), key=lambda p: np.hypot(*(p - here)))
-        away = (here - nearest) / np.hypot(*(here - nearest))
-        target = here + 0.3 * away
-        goal = op.Deploy.Goal(kind=op.Deploy.Goal.KIND_TARGETS, target_ids=list(fixes),
-                              targets=[PlanarPose(x=float(t[0]), y=float(t[1])) for t in
-                                       (target if i == 1 else fixes[i] for i in fixes)])
-        h = op.send(goal)
-        assert h.accepted
-        result = op.result(h).result
+        result, target, _ = _move_by_goal(op, truth, 1)
         assert result.success, (result.phase, result.reason)
         assert op.spin_until(lambda: op.status[1].last_accepted_seq > seq_before, 30)
         final = truth["poses"][0]
@@ -212,3 +225,57 @@ def test_a_struck_barrel_is_reported_at_once_and_re_placed(formation):
            others, contacts, final <= 0.05 and back < 0.10 and contacts == 0 and others < 0.02)
     assert final <= 0.05 and back < 0.10 and others < 0.02
     assert contacts == 0
+
+
+def test_a_restarted_barrel_stays_stopped_until_the_lead_commands_it_again(formation):
+    """Barrel 2's node is SIGKILLed and started again (a reboot): a new boot id. The lead's own earlier commands,
+    replayed, are refused as replays; the barrel holds still; then the lead's next goal moves it."""
+    from rsb_common.ros_adapter import qos_profile
+    from rsbtools import paths, rosenv
+    from rsbtools.procs import Child, stop_all
+
+    op, truth, heard, info = (formation[k] for k in ("op", "truth", "heard", "info"))
+    assert op.spin_until(lambda: op.state.phase == LeadState.PHASE_DONE and len(op.status) == BARRELS, 120)
+    k = sorted(op.status).index(2)
+    old = op.status[2]
+    placed = truth["poses"].copy()
+    log_dir = formation["bag"].parent / "bag.logs"
+    os.kill(info["pids"]["barrel_2"], signal.SIGKILL)
+    died = lambda: "barrel_2" in json.loads((log_dir / "run.json").read_text()).get("died", {})  # noqa: E731
+    assert op.spin_until(died, 30)
+    argv = [paths.VENV / "bin" / "barrel_node", "--ros-args", "--params-file",
+            paths.SRC / "rsb_barrel" / "config" / "barrel.yaml", "-p", "barrel_id:=2", "-p", "use_sim_time:=true",
+            "-p", f"key_file:={info['key_file']}"]
+    child = Child("barrel_2_restarted", argv, rosenv.ros_env(log_dir, info["domain_id"]), log_dir, echo=False)
+    try:
+        assert op.spin_until(lambda: op.status[2].boot_id != old.boot_id, 60), "no status from the new boot"
+        new = op.status[2]
+        assert new.last_accepted_seq == 0 and new.state == BarrelStatus.STATE_IDLE, new
+        replay = op.node.create_publisher(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(2, "command"),
+                                          qos_profile("reliable"))
+        assert op.spin_until(lambda: replay.get_subscription_count() >= 2, 30)
+        old_cmds = [m for m in heard[2] if m.barrel_boot == old.boot_id][-3:]
+        assert old_cmds
+        for _ in range(20):
+            for m in old_cmds:
+                replay.publish(m)
+            if op.spin_until(lambda: op.status[2].auth_rejected >= len(old_cmds), 1.0):
+                break
+        st = op.status[2]
+        assert st.auth_rejected >= len(old_cmds) and st.last_reject_reason == BarrelStatus.REJECT_REPLAY, st
+        assert "boot" in st.last_reject_detail and st.last_accepted_seq == 0
+        t0 = _now(op)
+        assert op.spin_until(lambda: _now(op) > t0 + 5.0, 60)
+        still = float(np.hypot(*(truth["poses"][k] - placed[k])))
+        assert still < 0.01, still
+        # the lead commands it again (its next command names the new boot id): a goal moving it 0.3 m
+        result, target, _ = _move_by_goal(op, truth, 2)
+        assert result.success, (result.phase, result.reason)
+        st = op.status[2]
+        assert st.last_accepted_seq >= 1 and st.session == old.session, st
+        miss = float(np.hypot(*(truth["poses"][k] - target)))
+        report("a barrel node restarted (SIGKILL, then started again)", "stays still; old commands refused as "
+               "replays; the lead commands it again", None, still, 0, still < 0.01 and miss < 0.10)
+        assert miss < 0.10, miss
+    finally:
+        stop_all([child])
