@@ -167,6 +167,15 @@ class Deployment:
                 tr.heading.update((d.x, d.y), tr.odom_yaw, reverse=self._reversing(i, now))
             elif tr.heading.heading is not None:       # follow the odometry's rotation only, restart the chord
                 tr.heading.reanchor((d.x, d.y), tr.odom_yaw)
+        if self.phase == EXECUTE:
+            # A barrel that stopped or veered (a motor cut, a frozen wheel) falls out of the gate around its
+            # prediction while it stands where it was last seen: take the unclaimed detection there, so the
+            # deviation check below sees it at once instead of the lost-from-view timeout later.
+            lost = {i: self.tracks[i].fix for i in self.ids if i not in assoc.matches and self.tracks[i].fix}
+            for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
+                                     self.cfg.gate).items():
+                tr, d = self.tracks[i], self._detections[j]
+                tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
         if self.phase == DONE and self.places:
             self._guard_scan(now, assoc)
         self._monitor(now)
