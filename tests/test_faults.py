@@ -150,3 +150,125 @@ def test_a_drive_fault_mid_move_stops_the_team_within_one_period(tmp_path, ros_d
     assert reaction <= COMMAND_PERIOD, reaction
     assert moved <= 0.02 and contacts == 0, (moved, contacts)
     assert not discrepancy, flags
+
+
+FLOOD_HZ = 1000.0
+FLOOD_S = 30.0
+FLOOD_PREFIXES = ("", topics.RADIO_PREFIX)     # straight to the barrels, and through the radio model
+
+
+def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
+    """A rogue node on the domain: forged, replayed and malformed commands and heartbeats at FLOOD_HZ in all, to every
+    barrel (straight and through the radio model) and on the heartbeat topic, until `stop` is set or FLOOD_S."""
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rsb_common.integrity import seal_command, seal_heartbeat
+    from rsb_common.ros_adapter import qos_profile
+    from rsb_msgs.msg import BarrelCommand, Heartbeat
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node("rogue", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    rel = qos_profile("reliable")
+    cmd_pubs = [node.create_publisher(BarrelCommand, prefix + topics.barrel_topic(i, "command"), rel)
+                for i in range(1, BARRELS + 1) for prefix in FLOOD_PREFIXES]
+    heard = []
+    node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(1, "command"), heard.append, rel)
+    hb_pub = node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
+
+    def forged(i, seq):
+        c = BarrelCommand(barrel_id=i, seq=seq, mode=BarrelCommand.MODE_MOVE, relative=True, duration=5.0)
+        c.waypoint.x = 1.5
+        return seal_command(c, None if seq % 2 else os.urandom(32))       # the public CRC, or a guessed key
+
+    def malformed(i, seq):
+        c = BarrelCommand(barrel_id=i, seq=seq, mode=seq % 256, duration=math.nan)
+        c.waypoint.x, c.measured_pose.y = math.inf, -math.nan
+        return seal_command(c)
+    t0, n = time.monotonic(), 0
+    try:
+        while not stop.is_set() and time.monotonic() - t0 < FLOOD_S:
+            for _ in range(10):
+                n += 1
+                kind = n % 4
+                if kind == 0:
+                    hb_pub.publish(seal_heartbeat(Heartbeat(session=2**63 + n, counter=n, run_enable=bool(n % 8)),
+                                                  os.urandom(32)))
+                    counts["heartbeats"] += 1
+                    continue
+                pub = cmd_pubs[n % len(cmd_pubs)]
+                i = 1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES)
+                msg = (forged(i, 4_000_000_000 + n) if kind == 1 else malformed(i, n) if kind == 2
+                       else heard[n % len(heard)] if heard else forged(i, n))    # replays of the lead's own
+                pub.publish(msg)
+                counts["commands"] += 1
+            ex.spin_once(timeout_sec=0.0)
+            time.sleep(max(0.0, t0 + n / FLOOD_HZ - time.monotonic()))
+    finally:
+        counts["seconds"] = time.monotonic() - t0
+        ex.shutdown(timeout_sec=0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_a_rogue_flood_during_a_deployment_moves_nothing_and_the_deployment_completes(tmp_path, ros_domain):
+    """A rogue node floods forged (the public CRC, a guessed key), replayed (the lead's own, overheard) and malformed
+    commands and forged heartbeats at 1 kHz for 30 s, from the identification on; the legitimate deployment still
+    completes, every barrel counts the attack, and no barrel ever accepts a seq the lead did not send."""
+    import threading
+
+    from rsb_common.integrity import command_authentic, load_key
+    from rsb_msgs.msg import SimEvent
+
+    bag = tmp_path / "bag"
+    proc = start_run(bag, "--duration", 900, "--stay", idle=False)
+    info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
+    assert info, proc.communicate()
+    op = Operator(info["domain_id"], BARRELS)
+    stop, counts = threading.Event(), {"commands": 0, "heartbeats": 0}
+    rogue = threading.Thread(target=_flood, args=(info["domain_id"], info["key_file"], stop, counts), daemon=True)
+    try:
+        assert op.spin_until(lambda: op.state is not None and op.state.phase == LeadState.PHASE_IDENTIFY)
+        rogue.start()
+        ended = lambda: op.state.phase in (LeadState.PHASE_DONE, LeadState.PHASE_FAILED,  # noqa: E731
+                                           LeadState.PHASE_STOPPED)
+        assert op.spin_until(ended), op.state.phase
+        state = op.state
+        stop.set()
+        rogue.join(timeout=60)
+        statuses = dict(op.status)
+    finally:
+        stop.set()
+        op.close()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-3000:]
+    key = load_key(info["key_file"])
+    lead_seqs = {}
+    for _, _, m in bag_messages(bag, topics.RADIO_PREFIX):
+        if command_authentic(m, key) and m.session == statuses[m.barrel_id].session:
+            lead_seqs.setdefault(m.barrel_id, set()).add(m.seq)
+    accepted = {}
+    for _, _, m in bag_messages(bag, "/barrel_"):
+        if hasattr(m, "last_accepted_seq") and m.last_accepted_seq:
+            accepted.setdefault(m.barrel_id, set()).add(m.last_accepted_seq)
+    strangers = {i: sorted(a - lead_seqs.get(i, set())) for i, a in accepted.items() if a - lead_seqs.get(i, set())}
+    contacts = sum(1 for _, _, e in bag_messages(bag, topics.SIM_EVENTS) if e.kind == SimEvent.CONTACT)
+    rate = (counts["commands"] + counts["heartbeats"]) / counts["seconds"]
+    rejected = {i: s.auth_rejected for i, s in statuses.items()}
+    worst = max(b.final_error for b in state.barrels)
+    ok = state.phase == LeadState.PHASE_DONE and not strangers and contacts == 0 and min(rejected.values()) > 0
+    report(f"rogue flood at {rate:.0f} Hz for {counts['seconds']:.0f} s during a deployment", "all rejected; the "
+           "deployment completes", None, None, contacts, ok)
+    print(f"flood: {counts['commands']} commands and {counts['heartbeats']} heartbeats at {rate:.0f} Hz; the barrels "
+          f"counted {sum(rejected.values())} forged or replayed ({rejected}); deployment {state.phase}, final error "
+          f"{worst * 100:.1f} cm")
+    assert state.phase == LeadState.PHASE_DONE, state.reason
+    assert not strangers, strangers                      # every seq a barrel accepted is one the lead sent it
+    assert min(rejected.values()) > 0 and contacts == 0 and worst <= 0.05
+    assert rate >= 0.9 * FLOOD_HZ and counts["seconds"] >= min(FLOOD_S, 10.0), counts

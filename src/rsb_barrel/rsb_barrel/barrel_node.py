@@ -91,7 +91,8 @@ class BarrelPorts:
         self.status_pub = node.create_publisher(BarrelStatus, topics.barrel_topic(i, "status"), rel)
         self.odom_pub = node.create_publisher(Odometry, topics.barrel_topic(i, "odom"), rel)
         self.wheel_pub = node.create_publisher(WheelCommand, topics.barrel_topic(i, "wheel_cmd"), rel)
-        node.create_subscription(BarrelCommand, topics.barrel_topic(i, "command"), self._on_command, rel)
+        node.create_subscription(BarrelCommand, topics.barrel_topic(i, "command"), self._on_command,
+                                 qos_profile("reliable", depth=topics.RADIO_QUEUE_DEPTH))
         node.create_subscription(WheelState, topics.barrel_topic(i, "wheel_state"), self._on_wheels, rel)
 
     def _now(self) -> float:
@@ -155,7 +156,7 @@ class BarrelPorts:
 def create_timers(node: Node, p: dict, ports: list) -> None:
     """The heartbeat subscription and the control, status and odometry timers, each serving every barrel."""
     node.create_subscription(Heartbeat, topics.HEARTBEAT, lambda m: [b.on_heartbeat(m) for b in ports],
-                             qos_profile("heartbeat"))
+                             qos_profile("heartbeat", depth=topics.RADIO_QUEUE_DEPTH))
     node.create_timer(p["control_period"], lambda: [b.control() for b in ports])
     node.create_timer(1.0 / p["status_rate"], lambda: [b.publish_status() for b in ports])
     node.create_timer(1.0 / p["odom_rate"], lambda: [b.publish_odom() for b in ports])

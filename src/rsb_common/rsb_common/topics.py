@@ -20,6 +20,11 @@ QOS = {
     "latched": {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1},
 }
 
+# Queue depth of the radio's readers and relay (barrel commands and heartbeats): a stranger's flood shares these
+# queues with the lead's messages, and the topics' default depths would let it push the lead's out before they
+# are taken (tests/test_faults.py floods at 1 kHz).
+RADIO_QUEUE_DEPTH = 200
+
 HEARTBEAT = "/rsb/heartbeat"
 CLOCK = "/clock"
 SCAN = "/scan"

@@ -129,9 +129,10 @@ class SimNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, rel)
         self.cmd_pubs = {}
         for i in self.radios:
-            self.cmd_pubs[i] = self.create_publisher(BarrelCommand, topics.barrel_topic(i, "command"), rel)
+            radio_q = qos_profile("reliable", depth=topics.RADIO_QUEUE_DEPTH)     # a flood must not crowd the lead out
+            self.cmd_pubs[i] = self.create_publisher(BarrelCommand, topics.barrel_topic(i, "command"), radio_q)
             self.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(i, "command"),
-                                     lambda raw, i=i: self.radios[i].submit(self._t(), raw), rel, raw=True)
+                                     lambda raw, i=i: self.radios[i].submit(self._t(), raw), radio_q, raw=True)
         self.create_service(Trigger, topics.SIM_START_SERVICE, self._on_start)
         self.create_service(InjectFault, topics.SIM_FAULT_SERVICE, self._on_inject)
 
