@@ -272,3 +272,47 @@ def test_a_rogue_flood_during_a_deployment_moves_nothing_and_the_deployment_comp
     assert not strangers, strangers                      # every seq a barrel accepted is one the lead sent it
     assert min(rejected.values()) > 0 and contacts == 0 and worst <= 0.05
     assert rate >= 0.9 * FLOOD_HZ and counts["seconds"] >= min(FLOOD_S, 10.0), counts
+
+
+def test_the_recorder_killed_loses_at_most_the_last_second(tmp_path, ros_domain):
+    """The recorder SIGKILLed mid-run (`--keep-going`): its MCAP has no summary and no metadata.yaml, so `rsb info`
+    names the damage in one line; `rsb bag recover` rewrites it into a bag rosbags opens, holding every /clock
+    message up to at most FLUSH_PERIOD (1 s, the recorder's chunk flush) before the kill."""
+    from rosgraph_msgs.msg import Clock
+
+    from rsb_common.ros_adapter import qos_profile
+    from rsbtools.recorder import FLUSH_PERIOD
+
+    from conftest import rsb
+
+    bag, out = tmp_path / "bag", tmp_path / "recovered"
+    proc = start_run(bag, "--barrels", 2, "--duration", 60, "--keep-going")
+    info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
+    assert info, proc.communicate()
+    op = Operator(info["domain_id"], 2)
+    clock = {"t": 0.0}
+    op.node.create_subscription(Clock, topics.CLOCK, lambda m: clock.update(t=m.clock.sec + 1e-9 * m.clock.nanosec),
+                                qos_profile("reliable"))
+    try:
+        assert op.spin_until(lambda: clock["t"] > 8.0, 120), clock
+        t_kill = clock["t"]
+        os.kill(info["pids"]["rsb_recorder"], signal.SIGKILL)
+        assert op.spin_until(lambda: clock["t"] > t_kill + 3.0, 60)
+    finally:
+        op.close()
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    assert not (bag / "metadata.yaml").exists()
+    damaged = rsb("info", bag)
+    assert damaged.returncode == 1 and len(damaged.stderr.strip().splitlines()) == 1, damaged.stderr
+    assert "rsb bag recover" in damaged.stderr, damaged.stderr
+    rec = rsb("bag", "recover", bag, out)
+    assert rec.returncode == 0, rec.stderr
+    stamps = [m.clock.sec + 1e-9 * m.clock.nanosec for _, _, m in bag_messages(out, topics.CLOCK)]
+    lost = t_kill - max(stamps)
+    report("the recorder SIGKILLed", f"the bag recovers to within {FLUSH_PERIOD:g} s of the kill", lost, None, 0,
+           lost <= FLUSH_PERIOD)
+    print(f"recorder killed at sim time {t_kill:.2f} s: the recovered bag ends {lost:.2f} s before ({len(stamps)} "
+          f"/clock messages)")
+    assert lost <= FLUSH_PERIOD, (t_kill, max(stamps))
+    assert stamps == sorted(stamps) and len(stamps) > 500

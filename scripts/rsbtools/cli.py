@@ -216,7 +216,9 @@ def _info(args) -> int:
     from .bag import format_summary, summarize
     bag = Path(args.bag)
     if not (bag / "metadata.yaml").exists():
-        print(f"rsb info: error: {bag}: not a rosbag2 directory (no metadata.yaml)", file=sys.stderr)
+        hint = (f"; its MCAP file was never closed: `rsb bag recover {bag} OUT` rewrites its readable records into "
+                "a new bag" if any(bag.glob("*.mcap")) else "")
+        print(f"rsb info: error: {bag}: not a rosbag2 directory (no metadata.yaml{hint})", file=sys.stderr)
         return 1
     try:
         print(format_summary(summarize(bag)))

@@ -31,6 +31,8 @@ READY_SERVICE = f"/{NODE_NAME}/ready"
 RECORD_DEPTH = 1000   # deep queues: the writer must never be the reason a message is lost
 DRAIN_IDLE = 0.2      # s: on stop, the queues count as drained once nothing has arrived for this long
 DRAIN_LIMIT = 20.0    # s: the longest a stop drains (scripts/rsb run waits DRAIN_LIMIT + 10 s before SIGTERM)
+FLUSH_PERIOD = 1.0    # s wall: the MCAP chunk in memory is closed and handed to the OS at least this often, so a
+                      # recorder killed outright loses at most the last second (`rsb bag recover` reads the rest)
 
 
 class Recorder(Node):
@@ -50,7 +52,18 @@ class Recorder(Node):
                                                       lambda raw, conn=conn: self._write(conn, raw),
                                                       qos_profile(spec.qos, depth=RECORD_DEPTH), raw=True))
         self.create_service(Trigger, READY_SERVICE, self._on_ready)
+        if storage == "mcap":
+            from rclpy.clock import Clock, ClockType
+            self.create_timer(FLUSH_PERIOD, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(table)} topics to {bag} ({storage})")
+
+    def _flush(self) -> None:
+        """Close the pending MCAP chunk (rosbags closes one only at 1 MiB) and flush the file to the OS. rosbags has
+        no public flush: this uses its McapWriter (pinned version; tests/test_faults.py checks the result)."""
+        storage = self.writer.storage
+        if storage is not None and storage.chunk.bio.tell():
+            storage.close_chunk()
+            storage.bio.flush()
 
     def _on_ready(self, request, response):
         """Ready when every subscription has matched a publisher (discovery done, nothing will be missed)."""
