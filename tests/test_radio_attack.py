@@ -234,8 +234,13 @@ def test_a_restarted_barrel_stays_stopped_until_the_lead_commands_it_again(forma
     from rsbtools import paths, rosenv
     from rsbtools.procs import Child, stop_all
 
-    op, truth, heard, info = (formation[k] for k in ("op", "truth", "heard", "info"))
+    op, truth, heard, info, diag = (formation[k] for k in ("op", "truth", "heard", "info", "diag"))
     assert op.spin_until(lambda: op.state.phase == LeadState.PHASE_DONE and len(op.status) == BARRELS, 120)
+    # nothing pending to barrel 2: its newest command acknowledged (else the lead retransmits it, re-signed for
+    # the new boot, and the restarted barrel rightly accepts it)
+    t_done = _now(op)
+    assert op.spin_until(lambda: diag.get("stamp", 0) > t_done + 0.5 and diag["barrel_2"]["seq"]
+                         == diag["barrel_2"]["acked_seq"] == str(op.status[2].last_accepted_seq), 30), diag
     k = sorted(op.status).index(2)
     old = op.status[2]
     placed = truth["poses"].copy()
