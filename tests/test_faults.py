@@ -110,9 +110,10 @@ def _fault_mid_move(tmp_path, kind: int, wheel: int = 0):
         assert client.wait_for_service(timeout_sec=30)
         fut = client.call_async(InjectFault.Request(barrel_id=victim, kind=kind, wheel=wheel))
         assert op.spin_until(fut.done, 30) and fut.result().success, fut.result()
-        ended = lambda: op.state.phase in (LeadState.PHASE_STOPPED, LeadState.PHASE_FAILED)  # noqa: E731
-        assert op.spin_until(lambda: (flags.update({i: s.fault_flags for i, s in op.status.items() if s.fault_flags})
-                                      or True) and ended(), 60), op.state.phase
+        def ended():          # and every fault flag a barrel reports on the way
+            flags.update({i: s.fault_flags for i, s in op.status.items() if s.fault_flags})
+            return op.state.phase in (LeadState.PHASE_STOPPED, LeadState.PHASE_FAILED)
+        assert op.spin_until(ended, 60), op.state.phase
         state = op.state
         t_stop = _stamp(state.header)
         assert op.spin_until(lambda: min(_stamp(s.header) for s in op.status.values()) > t_stop + 3.0, 60)

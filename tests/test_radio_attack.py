@@ -78,6 +78,14 @@ def _now(op) -> float:
     return op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
 
 
+def _wait_lead_quiet(op, diag, barrel_id: int) -> None:
+    """Until the lead's newest command to this barrel is acknowledged, as a /diagnostics published after now says:
+    nothing is pending to it (a pending one would be retransmitted)."""
+    t, name = _now(op), f"barrel_{barrel_id}"
+    assert op.spin_until(lambda: diag.get("stamp", 0) > t + 0.5 and diag[name]["seq"] == diag[name]["acked_seq"]
+                         == str(op.status[barrel_id].last_accepted_seq), 30), diag.get(name)
+
+
 def _move_by_goal(op, truth, barrel_id: int, step: float = 0.3):
     """A Deploy goal that keeps every barrel where it stands but moves one `step` m away from its nearest
     neighbour; returns (the result, its target, its ground truth before)."""
@@ -107,75 +115,70 @@ def test_forged_and_replayed_radio_moves_no_barrel_and_the_lead_keeps_command(fo
     rogue_cmd = [node.create_publisher(BarrelCommand, prefix + topics.barrel_topic(1, "command"), rel)
                  for prefix in ("", topics.RADIO_PREFIX)]       # straight to the barrel, and through the radio model
     rogue_hb = node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
-    if True:
-        # the lead's last command to barrel 1 (the HOLD sent on DONE) acknowledged, as its /diagnostics says
-        t_done = op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
-        quiet = lambda: ("poses" in truth and len(op.status) == BARRELS and diag.get("stamp", 0) > t_done + 0.5  # noqa: E731
-                         and diag["barrel_1"]["seq"] == diag["barrel_1"]["acked_seq"]
-                         == str(op.status[1].last_accepted_seq))
-        assert op.spin_until(quiet, 30), diag.get("barrel_1")
-        placed = truth["poses"].copy()
-        st1 = op.status[1]
-        seq_before, session = st1.last_accepted_seq, st1.session
-        assert session and st1.auth_rejected == 0 and seq_before >= 1
+    # the lead's last command to barrel 1 (the HOLD sent on DONE) acknowledged
+    assert op.spin_until(lambda: "poses" in truth and len(op.status) == BARRELS, 30)
+    _wait_lead_quiet(op, diag, 1)
+    placed = truth["poses"].copy()
+    st1 = op.status[1]
+    seq_before, session = st1.last_accepted_seq, st1.session
+    assert session and st1.auth_rejected == 0 and seq_before >= 1
 
-        # 1. the forged relative MOVE: every field right but the mac (the public CRC only, then a guessed key)
-        forged = copy.deepcopy(overheard[-1])
-        forged.seq, forged.relative, forged.mode, forged.duration = FORGED_SEQ, True, BarrelCommand.MODE_MOVE, 5.0
-        forged.waypoint.x, forged.waypoint.y, forged.waypoint.yaw = 1.5, 0.0, 0.0
-        forged.barrel_boot = st1.boot_id
-        attacks = [seal_command(copy.deepcopy(forged)), seal_command(copy.deepcopy(forged), os.urandom(32))]
-        # 2. replays of the lead's own authentic commands to barrel 1, older than the last one it accepted
-        replays = list({m.seq: m for m in overheard if m.seq < seq_before and m.session == session}.values())[-3:]
-        assert replays
-        attacks += replays
-        # 3. a forged heartbeat pair, off then on, in the lead's session
-        heartbeats = [seal_heartbeat(Heartbeat(session=session, counter=10**9 + k, run_enable=k == 1), os.urandom(32))
-                      for k in (0, 1)]
-        assert op.spin_until(lambda: all(p.get_subscription_count() >= 2 for p in rogue_cmd)      # barrel/radio,
-                             and rogue_hb.get_subscription_count() >= BARRELS, 30)                 # and the recorder
-        expected = 2 * len(attacks)                    # each reaches barrel 1 twice: directly and by the radio model
+    # 1. the forged relative MOVE: every field right but the mac (the public CRC only, then a guessed key)
+    forged = copy.deepcopy(overheard[-1])
+    forged.seq, forged.relative, forged.mode, forged.duration = FORGED_SEQ, True, BarrelCommand.MODE_MOVE, 5.0
+    forged.waypoint.x, forged.waypoint.y, forged.waypoint.yaw = 1.5, 0.0, 0.0
+    forged.barrel_boot = st1.boot_id
+    attacks = [seal_command(copy.deepcopy(forged)), seal_command(copy.deepcopy(forged), os.urandom(32))]
+    # 2. replays of the lead's own authentic commands to barrel 1, older than the last one it accepted
+    replays = list({m.seq: m for m in overheard if m.seq < seq_before and m.session == session}.values())[-3:]
+    assert replays
+    attacks += replays
+    # 3. a forged heartbeat pair, off then on, in the lead's session
+    heartbeats = [seal_heartbeat(Heartbeat(session=session, counter=10**9 + k, run_enable=k == 1), os.urandom(32))
+                  for k in (0, 1)]
+    assert op.spin_until(lambda: all(p.get_subscription_count() >= 2 for p in rogue_cmd)      # barrel/radio,
+                         and rogue_hb.get_subscription_count() >= BARRELS, 30)                 # and the recorder
+    expected = 2 * len(attacks)                    # each reaches barrel 1 twice: directly and by the radio model
 
-        def attacked():
-            s = op.status[1]
-            return s.commands_rejected >= expected and s.heartbeats_rejected >= 2
-        for _ in range(20):                            # a reader may match a fresh writer late: repeat until heard
-            for msg in attacks:
-                for pub in rogue_cmd:
-                    pub.publish(msg)
-            for hb in heartbeats:
-                rogue_hb.publish(hb)
-            if op.spin_until(attacked, 1.0):
-                break
-        assert attacked(), op.status[1]
-        t_attack = op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
-        assert op.spin_until(lambda: op.state.header.stamp.sec + 1e-9 * op.state.header.stamp.nanosec
-                             > t_attack + 8.0, 60)               # 8 s of sim time for anything to move
-        st1 = op.status[1]
-        moved = np.hypot(*(truth["poses"] - placed).T)
-        print(f"after {st1.commands_rejected} forged or replayed commands and {st1.heartbeats_rejected} forged "
-              f"heartbeats: largest motion "
-              f"{moved.max() * 100:.2f} cm; barrel 1 rejected {st1.commands_rejected} commands "
-              f"({st1.auth_rejected} forged or replayed), {st1.heartbeats_rejected} heartbeats")
-        report("forged relative MOVE 1.5 m, replayed commands, forged heartbeat pair", "all rejected and counted; "
-               "no barrel moves", None, float(moved.max()), 0,
-               moved.max() < 0.01 and st1.last_accepted_seq == seq_before and st1.auth_rejected >= expected)
-        assert moved.max() < 0.01, moved
-        assert st1.last_accepted_seq == seq_before and st1.session == session       # nothing it accepts changed
-        assert st1.auth_rejected >= expected and st1.heartbeats_rejected >= 1, st1
-        assert st1.last_reject_reason in (BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_STALE_SEQ)
-        assert all(s.state != BarrelStatus.STATE_STOPPED and op.state.run_enable for s in op.status.values())
-        assert op.spin_until(lambda: int(diag.get("barrel_1", {}).get("auth_rejected", "0")) >= expected, 30), diag
+    def attacked():
+        s = op.status[1]
+        return s.commands_rejected >= expected and s.heartbeats_rejected >= 2
+    for _ in range(20):                            # a reader may match a fresh writer late: repeat until heard
+        for msg in attacks:
+            for pub in rogue_cmd:
+                pub.publish(msg)
+        for hb in heartbeats:
+            rogue_hb.publish(hb)
+        if op.spin_until(attacked, 1.0):
+            break
+    assert attacked(), op.status[1]
+    t_attack = _now(op)
+    assert op.spin_until(lambda: _now(op) > t_attack + 8.0, 60)               # 8 s of sim time for anything to move
+    st1 = op.status[1]
+    moved = np.hypot(*(truth["poses"] - placed).T)
+    print(f"after {st1.commands_rejected} forged or replayed commands and {st1.heartbeats_rejected} forged "
+          f"heartbeats: largest motion "
+          f"{moved.max() * 100:.2f} cm; barrel 1 rejected {st1.commands_rejected} commands "
+          f"({st1.auth_rejected} forged or replayed), {st1.heartbeats_rejected} heartbeats")
+    report("forged relative MOVE 1.5 m, replayed commands, forged heartbeat pair", "all rejected and counted; "
+           "no barrel moves", None, float(moved.max()), 0,
+           moved.max() < 0.01 and st1.last_accepted_seq == seq_before and st1.auth_rejected >= expected)
+    assert moved.max() < 0.01, moved
+    assert st1.last_accepted_seq == seq_before and st1.session == session       # nothing it accepts changed
+    assert st1.auth_rejected >= expected and st1.heartbeats_rejected >= 1, st1
+    assert st1.last_reject_reason in (BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_STALE_SEQ)
+    assert all(s.state != BarrelStatus.STATE_STOPPED and op.state.run_enable for s in op.status.values())
+    assert op.spin_until(lambda: int(diag.get("barrel_1", {}).get("auth_rejected", "0")) >= expected, 30), diag
 
-        # 4. the lead still commands barrel 1: a goal moving it 0.3 m away from its nearest neighbour
-        result, target, _ = _move_by_goal(op, truth, 1)
-        assert result.success, (result.phase, result.reason)
-        assert op.spin_until(lambda: op.status[1].last_accepted_seq > seq_before, 30)
-        final = truth["poses"][0]
-        print(f"barrel 1 re-commanded: {np.hypot(*(final - placed[0])) * 100:.1f} cm moved, "
-              f"{np.hypot(*(final - target)) * 100:.1f} cm from its new target")
-        assert np.hypot(*(final - target)) < 0.10
-        assert math.hypot(*(final - placed[0])) > 0.2
+    # 4. the lead still commands barrel 1: a goal moving it 0.3 m away from its nearest neighbour
+    result, target, _ = _move_by_goal(op, truth, 1)
+    assert result.success, (result.phase, result.reason)
+    assert op.spin_until(lambda: op.status[1].last_accepted_seq > seq_before, 30)
+    final = truth["poses"][0]
+    print(f"barrel 1 re-commanded: {np.hypot(*(final - placed[0])) * 100:.1f} cm moved, "
+          f"{np.hypot(*(final - target)) * 100:.1f} cm from its new target")
+    assert np.hypot(*(final - target)) < 0.10
+    assert math.hypot(*(final - placed[0])) > 0.2
 
 
 def test_a_struck_barrel_is_reported_at_once_and_re_placed(formation):
@@ -236,11 +239,9 @@ def test_a_restarted_barrel_stays_stopped_until_the_lead_commands_it_again(forma
 
     op, truth, heard, info, diag = (formation[k] for k in ("op", "truth", "heard", "info", "diag"))
     assert op.spin_until(lambda: op.state.phase == LeadState.PHASE_DONE and len(op.status) == BARRELS, 120)
-    # nothing pending to barrel 2: its newest command acknowledged (else the lead retransmits it, re-signed for
-    # the new boot, and the restarted barrel rightly accepts it)
-    t_done = _now(op)
-    assert op.spin_until(lambda: diag.get("stamp", 0) > t_done + 0.5 and diag["barrel_2"]["seq"]
-                         == diag["barrel_2"]["acked_seq"] == str(op.status[2].last_accepted_seq), 30), diag
+    # nothing pending to barrel 2 (else the lead retransmits it, re-signed for the new boot, and the restarted
+    # barrel rightly accepts it)
+    _wait_lead_quiet(op, diag, 2)
     k = sorted(op.status).index(2)
     old = op.status[2]
     placed = truth["poses"].copy()

@@ -42,7 +42,6 @@ DEFAULTS = {
 }
 
 
-
 def barrel_params(node: Node, extra: dict) -> dict:
     """Declare and check the barrel parameters (DEFAULTS, and the node's own `extra`)."""
     p = declare_params(node, {**extra, **DEFAULTS})

@@ -12,7 +12,6 @@ Without a key the barrel accepts nothing and never arms. Every rejection is coun
 from __future__ import annotations
 
 import os
-from collections import Counter
 
 from rsb_common.integrity import command_authentic, command_intact, heartbeat_authentic, heartbeat_intact
 from rsb_msgs.msg import BarrelStatus
@@ -42,16 +41,12 @@ class RadioGuard:
         self.commands_rejected = 0
         self.heartbeats_rejected = 0
         self.auth_rejected = 0
-        self.reasons = Counter()    # REJECT_* -> count, commands and heartbeats
-        self.last_heartbeat_reject = ""
 
     def _count(self, v: Verdict, heartbeat: bool) -> Verdict:
         if not v.accepted:
-            self.reasons[v.reason] += 1
             self.auth_rejected += v.reason in AUTH_REASONS
             if heartbeat:
                 self.heartbeats_rejected += 1
-                self.last_heartbeat_reject = v.detail
             else:
                 self.commands_rejected += 1
         return v
@@ -101,13 +96,11 @@ class RadioGuard:
             return self._count(ctl.on_command(now, cmd), heartbeat=False)
         # A newer session (a restarted lead) is followed only if its command is accepted: a rejected command,
         # even an authentic one, changes nothing the barrel accepts next.
-        kept = (ctl.last_accepted_seq, ctl.watchdog.last_counter)
-        ctl.last_accepted_seq = 0
+        kept, ctl.last_accepted_seq = ctl.last_accepted_seq, 0      # judged as the new session's numbering
         v = ctl.on_command(now, cmd)
         if v.accepted:
-            ctl.last_accepted_seq = kept[0]
             self._follow(cmd.session, ctl)
             ctl.last_accepted_seq = cmd.seq
         else:
-            ctl.last_accepted_seq = kept[0]
+            ctl.last_accepted_seq = kept
         return self._count(v, heartbeat=False)

@@ -171,23 +171,23 @@ class Deployment:
             # A barrel that stopped or veered (a motor cut, a frozen wheel) falls out of the gate around its
             # prediction while it stands where it was last seen: take the unclaimed detection there, so the
             # deviation check below sees it at once instead of the lost-from-view timeout later.
-            lost = {i: self.tracks[i].fix for i in self.ids if i not in assoc.matches and self.tracks[i].fix}
-            for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
-                                     self.cfg.gate).items():
-                tr, d = self.tracks[i], self._detections[j]
-                tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
+            self._reacquire(now, assoc, {i: tr.fix for i, tr in self.tracks.items() if tr.fix}, self.cfg.gate)
         if self.phase == DONE and self.places:
             self._guard_scan(now, assoc)
         self._monitor(now)
 
+    def _reacquire(self, now: float, assoc, near: dict, radius: float) -> None:
+        """Barrels the association lost take the nearest unclaimed detection within `radius` of `near[id]`."""
+        lost = {i: p for i, p in near.items() if i not in assoc.matches}
+        for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
+                                 radius).items():
+            tr, d = self.tracks[i], self._detections[j]
+            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
+
     def _guard_scan(self, now: float, assoc) -> None:
         """The formation guard on this scan: find barrels the association lost near their places, judge all."""
         g = self.cfg.guard
-        lost = {i: self.places[i] for i in self.ids if i not in assoc.matches}
-        for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
-                                 g.search_radius).items():
-            tr, d = self.tracks[i], self._detections[j]
-            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
+        self._reacquire(now, assoc, self.places, g.search_radius)
         seen = {i: self.tracks[i].fix if self.tracks[i].fix_time == now else None for i in self.ids}
         verdicts = fg.judge(self.places, seen, g.tolerance)
         before = {i: v.state for i, v in self.guard.items()}
@@ -258,9 +258,7 @@ class Deployment:
         moved = after - before[np.argmin(np.hypot(*(before - after).T))]
         tr = self.tracks[k]
         tr.fix, tr.fix_time = tuple(after), now
-        tr.heading = HeadingEstimator()
-        tr.heading.heading, tr.heading.variance = math.atan2(moved[1], moved[0]), (0.005 / 0.15) ** 2 * 2
-        tr.heading.update(tuple(after), tr.odom_yaw)
+        _heading_from_nudge(tr, moved)
         self.log.append(("info", f"barrel {k} identified at ({after[0]:.2f}, {after[1]:.2f}), heading "
                                  f"{math.degrees(tr.heading.heading):.0f} deg"))
         return []
@@ -428,9 +426,7 @@ class Deployment:
             self._fail(now, f"re-placing barrel {i}: it moved {math.hypot(*moved) * 100:.1f} cm on its "
                             f"{cfg.nudge_distance * 100:.0f} cm nudge (stuck, or not the barrel seen there)")
             return [self._hold(j) for j in self.ids]
-        tr.heading = HeadingEstimator()
-        tr.heading.heading, tr.heading.variance = math.atan2(moved[1], moved[0]), (0.005 / 0.15) ** 2 * 2
-        tr.heading.update(tuple(tr.fix), tr.odom_yaw)
+        _heading_from_nudge(tr, moved)
         self.log.append(("info", f"barrel {i} re-identified at ({tr.fix[0]:.2f}, {tr.fix[1]:.2f}), heading "
                                  f"{math.degrees(tr.heading.heading):.0f} deg"))
         r["k"], r["end"] = r["k"] + 1, None
@@ -509,6 +505,13 @@ class Deployment:
             if began >= 0 and unseen > self.cfg.lost_timeout:
                 self.stop(now, f"barrel {i} lost from view for {unseen:.1f} s while moving")
                 return
+
+
+def _heading_from_nudge(tr: BarrelTrack, moved) -> None:
+    """A fresh heading estimate from a nudge straight ahead that moved the fix by `moved` (identification, 6.3)."""
+    tr.heading = HeadingEstimator()
+    tr.heading.heading, tr.heading.variance = math.atan2(moved[1], moved[0]), (0.005 / 0.15) ** 2 * 2
+    tr.heading.update(tuple(tr.fix), tr.odom_yaw)
 
 
 def _motion_starts(xy, still: float = 1e-4) -> np.ndarray:

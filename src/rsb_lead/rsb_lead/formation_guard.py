@@ -1,9 +1,9 @@
 """The formation guard (thesis 2.3.1, redundant position checks, kept up after the deployment): every scan, each placed barrel is OK, DISPLACED or MISSING.
 
 ROS-free. A placed barrel is looked for at its place: the deployment's normal association (gate
-around its latest fix) first, then, for one it lost, the nearest unclaimed detection within
-search_radius of its place (a barrel struck a metre away is found again, and is displaced, not
-missing). Policy (Deployment): a displaced barrel that is seen is re-placed; a missing one is
+around its latest fix) first, then, for one it lost, the same association among the unclaimed
+detections, gated at search_radius around its place (a barrel struck a metre away is found again,
+and is displaced, not missing). Policy (Deployment): a displaced barrel that is seen is re-placed; a missing one is
 reported and the others hold.
 """
 from __future__ import annotations
@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from rsb_msgs.msg import BarrelProgress
+
+from .localization import associate
 
 NONE, OK, DISPLACED, MISSING = (BarrelProgress.GUARD_NONE, BarrelProgress.GUARD_OK, BarrelProgress.GUARD_DISPLACED,
                                 BarrelProgress.GUARD_MISSING)
@@ -41,23 +41,13 @@ class Verdict:
 
 
 def reacquire(places: dict, detections, claimed, radius: float) -> dict:
-    """{barrel id: detection index} for barrels lost by the association: each takes the nearest detection not
-    yet claimed within `radius` of its place, nearest pairs first."""
+    """{barrel id: detection index} for barrels lost by the association: the lead's association
+    (localization.associate) of their `places` to the detections not yet `claimed`, gated at `radius`."""
     free = [j for j in range(len(detections)) if j not in claimed]
     if not places or not free:
         return {}
-    ids = list(places)
-    pts = np.asarray([detections[j] for j in free], float).reshape(-1, 2)
-    d = np.hypot(*(np.asarray([places[i] for i in ids], float)[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
-    out = {}
-    for flat in np.argsort(d, axis=None):
-        a, b = np.unravel_index(flat, d.shape)
-        if d[a, b] > radius:
-            break
-        if ids[a] in out or free[b] in out.values():
-            continue
-        out[ids[a]] = free[b]
-    return out
+    matched = associate([detections[j] for j in free], places, radius).matches
+    return {i: free[k] for i, k in matched.items()}
 
 
 def judge(places: dict, seen: dict, tolerance: float) -> dict:

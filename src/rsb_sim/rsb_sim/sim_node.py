@@ -128,8 +128,8 @@ class SimNode(Node):
         self.event_pub = self.create_publisher(SimEvent, topics.SIM_EVENTS, qos_profile("events"))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, rel)
         self.cmd_pubs = {}
+        radio_q = qos_profile("reliable", depth=topics.RADIO_QUEUE_DEPTH)     # a flood must not crowd the lead out
         for i in self.radios:
-            radio_q = qos_profile("reliable", depth=topics.RADIO_QUEUE_DEPTH)     # a flood must not crowd the lead out
             self.cmd_pubs[i] = self.create_publisher(BarrelCommand, topics.barrel_topic(i, "command"), radio_q)
             self.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(i, "command"),
                                      lambda raw, i=i: self.radios[i].submit(self._t(), raw), radio_q, raw=True)
