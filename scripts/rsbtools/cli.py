@@ -57,6 +57,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--keep-going", action="store_true",
                    help="once sim time runs, a node that dies (or is killed) is recorded (log, run.json) and the "
                         "simulator and the other nodes run on, so the barrels' own watchdog acts; exits 1 at the end")
+    r.add_argument("--hosts", default=None, metavar="FILE",
+                   help="JSON: node name -> {netns, dds_profile}: run each named node in that network namespace with "
+                        "that Fast DDS profile (the multi-host test bed, rsbtools/netbed.py); the lead then sends "
+                        "straight to the barrels and the simulator is no radio")
     r.add_argument("--stay", action="store_true",
                    help="run on to --duration after the deployment ends (for operator commands: rsb lead ...); "
                         "without a duration, until Ctrl-C")

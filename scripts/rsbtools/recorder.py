@@ -111,13 +111,15 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--barrels", type=int, default=0)
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    ap.add_argument("--no-radio-model", action="store_true",
+                    help="the lead sends straight to the barrels (rsb run --hosts): no /radio topics to record")
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     if args.barrels:
         scenario = scenario.with_barrel_count(args.barrels)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # StopSignals handles SIGINT/SIGTERM
     with StopSignals() as stop:
-        rec = Recorder(args.bag, topics.topic_table(scenario.barrel_ids()), args.storage)
+        rec = Recorder(args.bag, topics.topic_table(scenario.barrel_ids(), simulated_radio=not args.no_radio_model), args.storage)
         try:
             spin_until_signalled(rec, stop)  # a signal never cuts a bag write off halfway
             late = rec.drain()

@@ -45,6 +45,7 @@ class RunConfig:
     planner: str = "prioritized"  # the lead's planner_mode
     fleet: bool = False          # every barrel controller in one barrel_fleet process (simulation of many)
     keep_going: bool = False     # once sim time runs, a node that dies is recorded and the others run on
+    hosts: dict | None = None    # --hosts: node name -> {netns, dds_profile} (each node on a host of its own)
 
     @property
     def log_dir(self) -> Path:
@@ -118,13 +119,48 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
                      float(real_time_factor), domain_id, echo, sc.name)
 
 
+def load_hosts(path: str, fleet: bool = False) -> dict:
+    """The --hosts file: JSON, node name -> {"netns": a namespace of `ip netns`, "dds_profile": its Fast DDS XML}.
+
+    Each node named there runs in that network namespace with that profile (the multi-host test bed,
+    rsbtools.netbed); the lead then sends straight to the barrels over the real link and the simulator
+    is no radio (radio_relay false). Nodes not named run where `rsb run` runs. RunError names what is wrong."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise RunError(f"--hosts {path}: {exc}") from None
+    if not isinstance(doc, dict) or not doc:
+        raise RunError(f"--hosts {path}: expected an object of node name -> {{netns, dds_profile}}")
+    if fleet:
+        raise RunError("--hosts and --fleet do not go together: --fleet puts every barrel in one process")
+    for node, spec in doc.items():
+        if not isinstance(spec, dict) or set(spec) != {"netns", "dds_profile"}:
+            raise RunError(f"--hosts {path}: {node}: expected exactly the keys netns and dds_profile, got {spec!r}")
+        if not (isinstance(spec["netns"], str) and Path("/run/netns", spec["netns"]).exists()):
+            raise RunError(f"--hosts {path}: {node}: no network namespace {spec['netns']!r} (ip netns list)")
+        if not Path(str(spec["dds_profile"])).is_file():
+            raise RunError(f"--hosts {path}: {node}: no Fast DDS profile {spec['dds_profile']!r}")
+    return doc
+
+
+def _on_hosts(cfg: RunConfig, name: str, argv: list, env: dict) -> tuple[list, dict]:
+    """argv and env of a node on its --hosts host: `ip netns exec` (which execs: the PID and PDEATHSIG hold)."""
+    spec = (cfg.hosts or {}).get(name)
+    if spec is None:
+        return argv, env
+    profile = str(Path(spec["dds_profile"]).resolve())
+    return (["ip", "netns", "exec", spec["netns"], *argv],
+            dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=profile, FASTDDS_DEFAULT_PROFILES_FILE=profile))
+
+
 def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
     from rsb_common import topics
     bin_ = paths.VENV / "bin"
     n = len(cfg.barrel_ids)
     scen = str(cfg.scenario_path)
     cmds = [("rsb_recorder", [paths.VENV_PYTHON, "-m", "rsbtools.recorder", "--bag", cfg.bag,
-                              "--scenario", scen, "--barrels", n, "--storage", cfg.storage])]
+                              "--scenario", scen, "--barrels", n, "--storage", cfg.storage,
+                              *(["--no-radio-model"] if cfg.hosts else [])])]
     barrel_yaml = paths.SRC / "rsb_barrel" / "config" / "barrel.yaml"
     if cfg.fleet:
         ids = ",".join(str(i) for i in cfg.barrel_ids)
@@ -139,13 +175,13 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
     cmds.append(("lead_node", [bin_ / "lead_node", "--ros-args",
                                "--params-file", paths.SRC / "rsb_lead" / "config" / "lead.yaml",
                                "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "use_sim_time:=true",
-                               "-p", f"command_topic_prefix:={topics.RADIO_PREFIX}",
+                               *([] if cfg.hosts else ["-p", f"command_topic_prefix:={topics.RADIO_PREFIX}"]),
                                "-p", f"autostart:={'false' if cfg.idle else 'true'}",
                                "-p", f"planner_mode:={cfg.planner}", "-p", f"key_file:={cfg.key_file}"]))
     cmds.append(("sim_node", [bin_ / "sim_node", "--ros-args",
                               "--params-file", paths.SRC / "rsb_sim" / "config" / "sim.yaml",
                               "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "autostart:=false",
-                              "-p", f"real_time_factor:={cfg.real_time_factor}", "-p", "radio_relay:=true"]))
+                              "-p", f"real_time_factor:={cfg.real_time_factor}", "-p", f"radio_relay:={'false' if cfg.hosts else 'true'}"]))
     return cmds
 
 
@@ -202,7 +238,8 @@ class Supervisor:
         cfg.key_file.unlink(missing_ok=True)
         integrity.new_key_file(cfg.key_file)
         for name, argv in _commands(cfg):
-            self.children.append(Child(name, argv, self.env, cfg.log_dir, echo=cfg.echo))
+            argv, env = _on_hosts(cfg, name, argv, self.env)
+            self.children.append(Child(name, argv, env, cfg.log_dir, echo=cfg.echo))
         self.result.pids = {c.name: c.pid for c in self.children}
         self._write_run_json()
 
@@ -275,7 +312,7 @@ class Supervisor:
         from rsb_common import topics
         self._open_node()
         expected_nodes = {name for name, _ in _commands(self.cfg)}
-        recorded = {t.name for t in topics.topic_table(self.cfg.barrel_ids)}
+        recorded = {t.name for t in topics.topic_table(self.cfg.barrel_ids, simulated_radio=not self.cfg.hosts)}
         deadline = time.monotonic() + STARTUP_TIMEOUT
         while True:
             self.executor.spin_once(timeout_sec=0.1)
@@ -405,6 +442,8 @@ def main_run(args) -> int:
         cfg.planner = getattr(args, "planner", None) or "prioritized"
         cfg.fleet = bool(getattr(args, "fleet", False))
         cfg.keep_going = bool(getattr(args, "keep_going", False))
+        if getattr(args, "hosts", None):
+            cfg.hosts = load_hosts(args.hosts, cfg.fleet)
     except (RunError, rosenv.EnvError) as exc:
         print(f"rsb run: error: {exc}", file=sys.stderr)
         return 1

@@ -21,4 +21,6 @@ lead_node:
     guard_tolerance: 0.15         # m, after done: a barrel farther than this from its place is displaced (re-placed)
     guard_search_radius: 3.0      # m, after done: a lost barrel is looked for this far around its place
     guard_max_replacements: 3     # re-placements after one deployment; beyond that the lead only reports
+    link_timeout: 3.0             # s without an authentic BarrelStatus (2 Hz): the barrel's radio link is lost;
+                                  # stops a moving team, reported while the formation stands (docs/reliability.md)
     key_file: ""                  # required: the work zone's radio key (hex, mode 0600; docs/security.md)

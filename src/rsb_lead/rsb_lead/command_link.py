@@ -2,7 +2,8 @@
 
 ROS-free. Every command_period a new command goes to each barrel; a command not acknowledged
 (BarrelStatus.last_accepted_seq >= its seq) within ack_timeout is sent again, at most
-max_retransmissions times within the period.
+max_retransmissions times within the period. A barrel that has sent no authentic status for
+link_timeout (statuses come at status_rate, 2 Hz) has lost its radio link (docs/reliability.md).
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ class Link:
     retransmissions: int = 0     # of the newest command
     total_retransmissions: int = 0
     rejected: dict = field(default_factory=dict)   # seq -> reason detail
+    heard: float | None = None   # time of the newest authentic status (None: none yet)
+    lost: bool = False           # silent for longer than the link timeout (until its next authentic status)
 
     @property
     def acknowledged(self) -> bool:
@@ -34,6 +37,18 @@ class Link:
         self.acked_seq = max(self.acked_seq, last_accepted_seq)
         if last_rejected_seq and last_rejected_seq not in self.rejected:
             self.rejected[last_rejected_seq] = detail
+
+    def heard_from(self, now: float) -> bool:
+        """An authentic status arrived; True if the link had been lost (it is back)."""
+        back, self.heard, self.lost = self.lost, now, False
+        return back
+
+    def newly_lost(self, now: float, link_timeout: float) -> bool:
+        """True once when the barrel has been silent for more than link_timeout since its last status."""
+        if self.lost or self.heard is None or now - self.heard <= link_timeout:
+            return False
+        self.lost = True
+        return True
 
     def due_for_retransmission(self, now: float, ack_timeout: float, max_retransmissions: int) -> bool:
         if self.acknowledged or self.sent_time is None or self.retransmissions >= max_retransmissions:

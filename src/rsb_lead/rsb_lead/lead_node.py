@@ -47,7 +47,7 @@ from rsb_msgs.msg import Plan as PlanMsg
 from . import formation_guard as fg
 from .command_link import Link
 from .coordination_space import MODES
-from .deployment import DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
+from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
 from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_bytes, state_message
 from .localization import DetectorParams, Localizer
 from .planner import choose_targets, config_for, plan_scenario, with_targets
@@ -133,13 +133,14 @@ class LeadNode(Node):
                     "reenable_pulse": 0.5, "command_topic_prefix": "", "autostart": True,
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
                     "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": "",
-                    "guard_tolerance": 0.15, "guard_search_radius": 3.0, "guard_max_replacements": 3}
+                    "guard_tolerance": 0.15, "guard_search_radius": 3.0, "guard_max_replacements": 3,
+                    "link_timeout": 3.0}
         p = declare_params(self, defaults)
         if p["planner_mode"] not in MODES:
             raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
         require_positive(p, ("command_period", "heartbeat_rate", "ack_timeout", "diagnostics_rate", "reenable_pulse",
                              "deviation_limit", "final_tolerance", "association_gate", "guard_tolerance",
-                             "guard_search_radius"))
+                             "guard_search_radius", "link_timeout"))
         if p["max_retransmissions"] < 0:
             raise ParameterInvalid(f"max_retransmissions must be >= 0, got {p['max_retransmissions']}")
         if p["guard_max_replacements"] < 0:
@@ -342,6 +343,8 @@ class LeadNode(Node):
                                           "stays stopped until commanded again")
             link.boot_id = msg.boot_id
         self.status[i] = msg
+        if link.heard_from(self._now()):
+            self.get_logger().info(f"barrel {i}: radio link back")
         if msg.session == self.session:        # its seq numbers are ours
             link.acknowledge(msg.last_accepted_seq, msg.last_rejected_seq, msg.last_reject_detail)
         if msg.fault_flags & STOP_FAULTS:
@@ -384,6 +387,7 @@ class LeadNode(Node):
             if refused:
                 self.get_logger().error(f"deployment refused: {refused}")
         self._poll_start(now)
+        self._check_links(now)
         for cmd in self.deployment.tick(now):
             self._send(cmd)
         self._report()
@@ -391,6 +395,18 @@ class LeadNode(Node):
             self._stop_seen = self.deployment          # once: /lead/resume re-arms the team after it
             if self.run_enable:
                 self.global_stop(self.deployment.reason)
+
+    def _check_links(self, now: float) -> None:
+        """A barrel silent for link_timeout has lost its radio link: while the team moves, stop it (the barrel
+        itself stops on its heartbeat timeout); while the formation stands, report it and the others hold."""
+        for i, link in self.links.items():
+            if link.newly_lost(now, self.p["link_timeout"]):
+                reason = f"barrel {i}: radio link lost (no authentic status for {self.p['link_timeout']:g} s)"
+                if self.deployment.phase in ACTIVE:
+                    self.global_stop(reason)
+                else:
+                    self.get_logger().error(reason)
+                self._diagnostics()
 
     def _send(self, c) -> None:
         link = self.links[c.barrel_id]
@@ -494,6 +510,8 @@ class LeadNode(Node):
             if st is None:
                 s.level, s.message = DiagnosticStatus.WARN, "no authentic status yet" + (
                     f" ({forged} that did not authenticate: another key?)" if forged else "")
+            elif link.lost:
+                s.level, s.message = DiagnosticStatus.ERROR, f"radio link lost: no authentic status for {now - link.heard:.1f} s"
             elif st.fault_flags & STOP_FAULTS or st.state == BarrelStatus.STATE_FAULT:
                 s.level, s.message = DiagnosticStatus.ERROR, f"fault flags 0x{st.fault_flags:x}"
             elif i in d.guard and d.guard[i].state in (fg.DISPLACED, fg.MISSING):
