@@ -34,7 +34,8 @@ def main() -> int:
         for line in sys.stdin:
             req, *arg = line.split()
             if req == "moving":
-                ok = op.spin_until(lambda: moving(int(arg[0])))
+                k = int(arg[0])
+                ok = op.spin_until(lambda k=k: moving(k))
                 print(json.dumps({"ok": ok, "t": clock["t"]}), flush=True)
             elif req == "now":
                 op.spin_until(lambda: False, 0.01)      # take what has arrived

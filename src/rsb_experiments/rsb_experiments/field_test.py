@@ -86,7 +86,11 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
             rec = command_record(cmd.barrel_id, seq[cmd.barrel_id], cmd.mode, cmd.measured, cmd.waypoint,
                                  cmd.duration, use_waypoint_yaw=cmd.use_waypoint_yaw, relative=cmd.relative,
                                  law=cmd.time_law, reset_pose=cmd.reset_pose)
-            ctls[index[cmd.barrel_id]].on_command(now, rec)
+            verdict = ctls[index[cmd.barrel_id]].on_command(now, rec)
+            if verdict.accepted:
+                dep.on_acknowledged(cmd.barrel_id, now)
+            else:
+                dep.on_refused(cmd.barrel_id, now, verdict.detail)
         for k, i in enumerate(ids):
             dep.on_status(now, i, ctls[k].fault_flags)
         h.run(h.control_period)

@@ -102,8 +102,10 @@ class Deployment:
         self.log = []                     # (level, text) for the caller
         self.events = []                  # (time, phase) transitions
         self._ident = None
-        self._nudge_end = None
-        self._return_end = None           # when the barrels are back from their nudges
+        self._nudge_sent = None           # when the nudge of the barrel being identified was sent
+        self._return_sent = None          # when every barrel was sent its nudge back
+        self.acked = {}                   # barrel -> when it last acknowledged a new command (on_acknowledged)
+        self.refused = {}                 # barrel -> (when, why) it last refused a command (on_refused)
         self._nudge_tries = 0
         self._phase_since = 0.0
         self._period_sent = -1
@@ -144,6 +146,26 @@ class Deployment:
         if barrel_id in self.tracks:
             tr = self.tracks[barrel_id]
             tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
+
+    def on_acknowledged(self, barrel_id: int, now: float) -> None:
+        """The barrel's status acknowledged a newer command than before (BarrelStatus.last_accepted_seq)."""
+        self.acked[barrel_id] = now
+
+    def on_refused(self, barrel_id: int, now: float, detail: str = "") -> None:
+        """The barrel refused a command newer than any it accepted (BarrelStatus.last_rejected_seq)."""
+        self.refused[barrel_id] = (now, detail)
+
+    def _refused_since(self, ids, sent: float) -> list:
+        return [f"barrel {i}: {self.refused[i][1]}" for i in ids if self.refused.get(i, (-math.inf,))[0] >= sent]
+
+    def _move_end(self, ids, sent: float) -> float | None:
+        """When a short move sent at `sent` has ended for every barrel of ids and its scan can be used: nudge_duration
+        + nudge_settle after the last of them acknowledged it (a lossy radio delays a command, and its
+        retransmission, by up to seconds); None until every one has."""
+        acks = [self.acked.get(i, -math.inf) for i in ids]
+        if min(acks) < sent:
+            return None
+        return max(acks) + self.cfg.nudge_duration + self.cfg.nudge_settle
 
     def on_status(self, now: float, barrel_id: int, fault_flags: int) -> None:
         if fault_flags & STOP_FAULTS and self.phase in ACTIVE:
@@ -232,28 +254,34 @@ class Deployment:
                 return []
             else:
                 return []
-        if self._nudge_end is None:
+        if self._nudge_sent is None:
             k = self._ident.next_barrel()
             if k is None:
                 return self._identified(now)
-            self._nudge_end = now + cfg.nudge_duration + cfg.nudge_settle
+            self._nudge_sent = now
             return [Command(k, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)]
-        if now < self._nudge_end or self._scan_time < self._nudge_end:
-            return []
         k = self._ident.next_barrel()
+        end = self._move_end([k], self._nudge_sent)
+        refused = self._refused_since([k], self._nudge_sent)
+        if end is None and refused:      # e.g. sent before its first heartbeat: again after the nudge's time
+            if now >= self._nudge_sent + cfg.nudge_duration + cfg.nudge_settle:
+                self._retry_nudge(now, k, f"it refused its nudge ({refused[0]})")
+            return []
+        if end is None:
+            if now - self._nudge_sent > cfg.identify_timeout:
+                self._fail(now, f"identification of barrel {k}: its nudge was not acknowledged within "
+                                f"{cfg.identify_timeout:g} s")
+            return []
+        if now < end or self._scan_time < end:
+            return []
         before = self._ident.positions.copy()
         try:
             j = self._ident.observe(self._detections)
         except IdentificationError as exc:
-            self._nudge_tries += 1
-            self._nudge_end = None
-            if self._nudge_tries >= 3:
-                self._fail(now, f"identification of barrel {k}: {exc}")
-            else:
-                self.log.append(("warn", f"identification of barrel {k}: {exc}; nudging it again"))
+            self._retry_nudge(now, k, str(exc))
             return []
         self._nudge_tries = 0
-        self._nudge_end = None
+        self._nudge_sent = None
         after = self._ident.positions[j]
         moved = after - before[np.argmin(np.hypot(*(before - after).T))]
         tr = self.tracks[k]
@@ -263,19 +291,38 @@ class Deployment:
                                  f"{math.degrees(tr.heading.heading):.0f} deg"))
         return []
 
+    def _retry_nudge(self, now: float, k: int, why: str) -> None:
+        self._nudge_tries += 1
+        self._nudge_sent = None
+        if self._nudge_tries >= 3:
+            self._fail(now, f"identification of barrel {k}: {why}")
+        else:
+            self.log.append(("warn", f"identification of barrel {k}: {why}; nudging it again"))
+
     def _identified(self, now: float) -> list:
         """Every barrel known: all drive their nudge back together (the start layout the planner was shown is
         restored), then, with fresh fixes, planning starts."""
         cfg = self.cfg
-        if self._return_end is None:
-            self._return_end = now + cfg.nudge_duration + cfg.nudge_settle
+        if self._return_sent is None:
+            self._return_sent = now
             return [Command(i, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (-cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)
                     for i in self.ids]
-        if now < self._return_end or self._scan_time < self._return_end:
+        end = self._move_end(self.ids, self._return_sent)
+        refused = self._refused_since(self.ids, self._return_sent)
+        if end is None and refused:
+            self._fail(now, f"identification: a nudge back was refused ({'; '.join(refused)})")
             return []
-        stale = [i for i in self.ids if self.tracks[i].fix_time < self._return_end]
+        if end is None:
+            if now - self._return_sent > cfg.identify_timeout:
+                late = [i for i in self.ids if self.acked.get(i, -math.inf) < self._return_sent]
+                self._fail(now, f"identification: barrels {late} did not acknowledge their nudge back within "
+                                f"{cfg.identify_timeout:g} s")
+            return []
+        if now < end or self._scan_time < end:
+            return []
+        stale = [i for i in self.ids if self.tracks[i].fix_time < end]
         if stale:
-            if now - self._return_end > cfg.identify_timeout:
+            if now - end > cfg.identify_timeout:
                 self._fail(now, f"identification: barrels {stale} not seen after returning from their nudge")
             return []
         self._enter(PLAN, now)
@@ -410,10 +457,22 @@ class Deployment:
                 self._enter(PLAN, now)
                 return self._begin_plan()
             i = r["ids"][r["k"]]
-            r["before"], r["end"] = self.tracks[i].fix, now + cfg.nudge_duration + cfg.nudge_settle
+            r["before"], r["sent"], r["end"] = self.tracks[i].fix, now, math.inf
             return [Command(i, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0),
                             cfg.nudge_duration, True)]
         i, tr = r["ids"][r["k"]], self.tracks[r["ids"][r["k"]]]
+        if r["end"] == math.inf:
+            r["end"] = self._move_end([i], r["sent"]) or math.inf
+            refused = self._refused_since([i], r["sent"])
+            if r["end"] == math.inf and refused:
+                self._fail(now, f"re-placing barrel {i}: its nudge was refused ({refused[0]})")
+                return [self._hold(j) for j in self.ids]
+            if r["end"] == math.inf:
+                if now - r["sent"] > cfg.identify_timeout:
+                    self._fail(now, f"re-placing barrel {i}: its nudge was not acknowledged within "
+                                    f"{cfg.identify_timeout:g} s")
+                    return [self._hold(j) for j in self.ids]
+                return []
         if now < r["end"] or self._scan_time < r["end"]:
             return []
         if tr.fix_time < r["end"]:

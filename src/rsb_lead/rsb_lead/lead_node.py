@@ -346,7 +346,12 @@ class LeadNode(Node):
         if link.heard_from(self._now()):
             self.get_logger().info(f"barrel {i}: radio link back")
         if msg.session == self.session:        # its seq numbers are ours
+            if msg.last_accepted_seq > link.acked_seq:
+                self.deployment.on_acknowledged(i, self._now())
+            new_refusal = msg.last_rejected_seq and msg.last_rejected_seq not in link.rejected
             link.acknowledge(msg.last_accepted_seq, msg.last_rejected_seq, msg.last_reject_detail)
+            if new_refusal and msg.last_rejected_seq > link.acked_seq:   # refused, not a repeat of one it took
+                self.deployment.on_refused(i, self._now(), msg.last_reject_detail)
         if msg.fault_flags & STOP_FAULTS:
             self.global_stop(f"barrel {i} reports fault flags 0x{msg.fault_flags:x}")
 
