@@ -2,7 +2,7 @@
 a goal that cannot be planned is aborted with its reason and nothing moves; a deploy goal sends feedback, a second
 goal meanwhile is rejected, and a cancel is a controlled stop (run-enable off, every barrel stopped, the result
 STOPPED); `rsb lead deploy` shows the feedback and Ctrl-C cancels it. From the bag: while the lead identifies and
-plans (the default scenario's plan takes seconds, in the lead's worker) the heartbeat holds 10 Hz within 1 % and
+plans (the default scenario's plan takes seconds, in the lead's worker) the heartbeat holds its rate (lead.yaml) within 1 % and
 no barrel trips."""
 from __future__ import annotations
 
@@ -167,9 +167,9 @@ def test_cli_deploy_shows_progress_and_ctrl_c_cancels(graph):
     assert "max deviation:" in out and "barrel 5: final error" in out
 
 
-def test_heartbeat_holds_10_hz_while_planning(graph):
+def test_heartbeat_holds_its_rate_while_planning(graph):
     """Over every stretch in which the lead identified and planned (LeadState PLAN, the worker computing), the
-    heartbeat, counted in sim time, holds 10 Hz within 1 %, none is missing, no gap reaches the barrels' heartbeat
+    heartbeat, counted in sim time, holds lead.yaml's heartbeat_rate within 1 %, none is missing, no gap reaches the barrels' heartbeat
     timeout, and no barrel reports a lost heartbeat."""
     bag = graph["bag"]
     states = [(_stamp(m.header.stamp), m.phase) for _, _, m in bag_messages(bag, topics.LEAD_STATE)]
@@ -186,12 +186,14 @@ def test_heartbeat_holds_10_hz_while_planning(graph):
     hb = np.array([(_stamp(m.header.stamp), m.counter) for _, _, m in bag_messages(bag, topics.HEARTBEAT)])
     barrel_cfg = yaml.safe_load((REPO / "src" / "rsb_barrel" / "config" / "barrel.yaml").read_text())
     timeout = barrel_cfg["/**"]["ros__parameters"]["heartbeat_timeout"]     # a barrel trips after this
+    lead_cfg = yaml.safe_load((REPO / "src" / "rsb_lead" / "config" / "lead.yaml").read_text())
+    nominal = lead_cfg["lead_node"]["ros__parameters"]["heartbeat_rate"]
     first_stop = min(t for t, ph in states if ph == LeadState.PHASE_STOPPED)
     for a, b in [*windows, (states[0][0] + 1.0, first_stop)]:       # each plan, and everything up to the cancel
         inside = hb[(hb[:, 0] >= a) & (hb[:, 0] <= b)]
         assert b - a >= 1.0 and len(inside) >= 10, (a, b, windows)
         rate = (len(inside) - 1) / (inside[-1, 0] - inside[0, 0])
-        assert rate == pytest.approx(10.0, rel=0.01), (a, b, rate)
+        assert rate == pytest.approx(nominal, rel=0.01), (a, b, rate)
         assert inside[-1, 1] - inside[0, 1] == len(inside) - 1            # none missing
         gap = np.diff(inside[:, 0]).max()            # one late heartbeat (the next on time) is no lost one
         assert gap < timeout, (a, b, gap)

@@ -91,7 +91,7 @@ class BarrelPorts:
         self.odom_pub = node.create_publisher(Odometry, topics.barrel_topic(i, "odom"), rel)
         self.wheel_pub = node.create_publisher(WheelCommand, topics.barrel_topic(i, "wheel_cmd"), rel)
         node.create_subscription(BarrelCommand, topics.barrel_topic(i, "command"), self._on_command,
-                                 qos_profile("reliable", depth=topics.RADIO_QUEUE_DEPTH))
+                                 qos_profile("radio_command", depth=topics.RADIO_QUEUE_DEPTH))
         node.create_subscription(WheelState, topics.barrel_topic(i, "wheel_state"), self._on_wheels, rel)
 
     def _now(self) -> float:

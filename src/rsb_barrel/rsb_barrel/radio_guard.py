@@ -41,6 +41,7 @@ class RadioGuard:
         self.commands_rejected = 0
         self.heartbeats_rejected = 0
         self.auth_rejected = 0
+        self.last_mac = b""         # of the command accepted last: a repeat of it is acknowledged, not counted
 
     def _count(self, v: Verdict, heartbeat: bool) -> Verdict:
         if not v.accepted:
@@ -92,8 +93,12 @@ class RadioGuard:
         if v is not None:
             ctl.reject(cmd.seq, v)
             return self._count(v, heartbeat=False)
+        if cmd.session == self.session and cmd.seq == ctl.last_accepted_seq and bytes(cmd.mac) == self.last_mac:
+            # the lead's copy or resend of what we took (its acknowledgement was lost or is under way): answered by
+            # the status that follows, neither counted nor reported as a rejection
+            return Verdict(False, BarrelStatus.REJECT_DUPLICATE_SEQ, f"seq {cmd.seq}: a repeat of the accepted command")
         if cmd.session == self.session:
-            return self._count(ctl.on_command(now, cmd), heartbeat=False)
+            return self._accepted(cmd, self._count(ctl.on_command(now, cmd), heartbeat=False))
         # A newer session (a restarted lead) is followed only if its command is accepted: a rejected command,
         # even an authentic one, changes nothing the barrel accepts next.
         kept, ctl.last_accepted_seq = ctl.last_accepted_seq, 0      # judged as the new session's numbering
@@ -103,4 +108,9 @@ class RadioGuard:
             ctl.last_accepted_seq = cmd.seq
         else:
             ctl.last_accepted_seq = kept
-        return self._count(v, heartbeat=False)
+        return self._accepted(cmd, self._count(v, heartbeat=False))
+
+    def _accepted(self, cmd, v: Verdict) -> Verdict:
+        if v.accepted:
+            self.last_mac = bytes(cmd.mac)
+        return v

@@ -16,6 +16,11 @@ QOS = {
     "events": {"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 100},
     # The RF heartbeat: only the newest one matters, a lost one is simply late.
     "heartbeat": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 1},
+    # A barrel's command reader: best effort, so that one lost command does not hold the next ones back until it is
+    # repaired (a reliable reader delivers in order: over a radio losing 30 %, seconds). The lead resends a command
+    # until the barrel's status acknowledges it (rsb_lead.command_link), and its writer stays reliable for every
+    # other reader (recorder, the sim's radio model).
+    "radio_command": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 200},
     # Latched state: the newest value reaches late joiners too (the plan, the deployment's phase).
     "latched": {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1},
 }
@@ -94,7 +99,7 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
         TopicSpec(SIM_EVENTS, "rsb_msgs/msg/SimEvent", "sim_node", "analysis, tests",
                   "on change: contact, work area left/entered, faults", "events", None),
         TopicSpec(HEARTBEAT, "rsb_msgs/msg/Heartbeat", "lead_node", "every barrel_node",
-                  "10 Hz (heartbeat_rate)", "heartbeat", 10.0),
+                  "40 Hz (heartbeat_rate)", "heartbeat", 40.0),
         TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "lead_node, sim_node", "operator",
                   "1 Hz from each publisher", "reliable", 2.0),
         TopicSpec(LEAD_PLAN, "rsb_msgs/msg/Plan", "lead_node", "analysis, operator",

@@ -128,8 +128,8 @@ class LeadNode(Node):
                                f"heartbeat {p['heartbeat_rate']} Hz, autostart {p['autostart']}")
 
     def _params(self) -> dict:
-        defaults = {"scenario": "", "barrel_count": 0, "command_period": 5.0, "heartbeat_rate": 10.0,
-                    "ack_timeout": 1.0, "max_retransmissions": 3, "diagnostics_rate": 1.0,
+        defaults = {"scenario": "", "barrel_count": 0, "command_period": 5.0, "heartbeat_rate": 40.0,
+                    "ack_timeout": 0.25, "max_retransmissions": 12, "command_copies": 2, "diagnostics_rate": 1.0,
                     "reenable_pulse": 0.5, "command_topic_prefix": "", "autostart": True,
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
                     "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": "",
@@ -141,6 +141,8 @@ class LeadNode(Node):
         require_positive(p, ("command_period", "heartbeat_rate", "ack_timeout", "diagnostics_rate", "reenable_pulse",
                              "deviation_limit", "final_tolerance", "association_gate", "guard_tolerance",
                              "guard_search_radius", "link_timeout"))
+        if p["command_copies"] < 1:
+            raise ParameterInvalid(f"command_copies must be >= 1, got {p['command_copies']}")
         if p["max_retransmissions"] < 0:
             raise ParameterInvalid(f"max_retransmissions must be >= 0, got {p['max_retransmissions']}")
         if p["guard_max_replacements"] < 0:
@@ -430,7 +432,7 @@ class LeadNode(Node):
             self.get_logger().warning(f"barrel {c.barrel_id}: no authentic status yet, seq {cmd.seq} held back",
                                       throttle_duration_sec=5.0)
             return
-        self.cmd_pubs[c.barrel_id].publish(self.last_cmd[c.barrel_id])
+        self._transmit(c.barrel_id)
 
     def _retransmit(self) -> None:
         now = self._now()
@@ -442,7 +444,13 @@ class LeadNode(Node):
                 if cmd.barrel_boot != link.boot_id:       # sent before its first status, or it has restarted since
                     cmd.barrel_boot = link.boot_id
                     seal_command(cmd, self.key)
-                self.cmd_pubs[i].publish(cmd)
+                self._transmit(i)
+
+    def _transmit(self, i: int) -> None:
+        """command_copies copies of barrel i's newest command: over a lossy radio one of them is likely to arrive (the
+        barrel acknowledges a repeat of what it took without counting it as a rejection)."""
+        for _ in range(self.p["command_copies"]):
+            self.cmd_pubs[i].publish(self.last_cmd[i])
 
     def _report(self) -> None:
         d = self.deployment
