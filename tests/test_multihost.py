@@ -154,8 +154,10 @@ def test_the_closure_completes_over_a_lossy_radio(tmp_path, bed):
     clean, clean_wall = _deploy(bed, tmp_path / "clean")
     for i in range(1, BARRELS + 1):
         bed.impair(f"barrel_{i}", **LOSSY)
+    before = bed.stats()["links"]
     lossy, lossy_wall = _deploy(bed, tmp_path / "lossy")
-    stats = bed.stats()["links"]
+    stats = {h: {k: v - before[h][k] for k, v in s.items() if k in ("sent", "lost", "delivered")}
+             for h, s in bed.stats()["links"].items()}       # the packets of the lossy run
     measured_loss = sum(s["lost"] for s in stats.values()) / max(1, sum(s["sent"] for s in stats.values()))
     ok = (lossy["max_final_error_m"] <= 0.10 and lossy["collisions"] == 0 and lossy["work_area_violations"] == 0)
     report("30 % loss, 200 ± 100 ms on every barrel link (multi-host)",

@@ -24,5 +24,8 @@
     max_segment_duration: 60.0    # s, longest MOVE/TURN_IN_PLACE segment accepted
     max_segment_distance: 3.0     # m, farthest waypoint accepted from the measured pose
     discrepancy_threshold: 0.5    # m, odometry vs. lead's measured pose before a local fault
+    catch_up_limit: 1.0           # s, a MOVE/TURN runs from its command's stamp (the lead's clock, shared: sim time
+                                  # here) when it arrives at most this late, so radio delay is caught up; 0: from
+                                  # arrival. Real barrels need their clocks synced to the lead's (docs/reliability.md)
     key_file: ""                  # the work zone's radio key (hex, mode 0600; docs/security.md). Empty or
                                   # unreadable: the barrel accepts no command and never arms

@@ -38,7 +38,7 @@ DEFAULTS = {
     "scheme": "revised", "hold_deadband": 0.05, "tracking.k_x": 2.0, "tracking.k_y": 40.0, "tracking.k_psi": 6.0,
     "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 2.0, "odom_rate": 10.0,
     "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
-    "max_segment_distance": 3.0, "discrepancy_threshold": 0.5, "key_file": "",
+    "max_segment_distance": 3.0, "discrepancy_threshold": 0.5, "catch_up_limit": 1.0, "key_file": "",
 }
 
 

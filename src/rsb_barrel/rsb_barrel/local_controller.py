@@ -38,6 +38,8 @@ class ControllerConfig:
     wheel_radius: float = 0.10            # m, the controller's model
     track_width: float = RobotParams.track_width   # m, D
     discrepancy_threshold: float = 0.5    # m
+    catch_up_limit: float = 1.0           # s: a segment runs on the lead's clock from its command's stamp, if that
+                                          # is at most this old on arrival (0: from arrival, as the thesis)
     scheme: str = "revised"               # original (Fig. 4-7) | revised (Fig. 4-8) | tracking (Kanayama)
     tracking: TrackingGains = field(default_factory=TrackingGains)
     hold_deadband: float = 0.05           # rad, tracking scheme at rest: no drive within this wheel error
@@ -48,12 +50,14 @@ class ControllerConfig:
             raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
         if not self.control_period > 0:
             raise ValueError(f"control_period must be > 0, got {self.control_period}")
+        if not 0.0 <= self.catch_up_limit < math.inf:
+            raise ValueError(f"catch_up_limit must be a finite number >= 0, got {self.catch_up_limit}")
 
 
 # ControllerConfig fields that are plain node parameters (barrel_node, and the experiments read them from
 # barrel.yaml); barrel_id, the tracking gains and the command limits are built separately.
 PARAMETERS = ("control_period", "kp", "ki", "kd", "pid_form", "scheme", "hold_deadband", "heartbeat_timeout",
-              "wheel_state_timeout", "wheel_radius", "track_width", "discrepancy_threshold")
+              "wheel_state_timeout", "wheel_radius", "track_width", "discrepancy_threshold", "catch_up_limit")
 
 
 class _Relative:
@@ -98,6 +102,16 @@ class LocalController:
         self.odom.update(left_angle, right_angle)
         self.odom_continuous.update(left_angle, right_angle)
 
+    def _segment_start(self, now: float, cmd) -> float:
+        """When the segment began on the shared clock: its command's stamp (the plan's time, so a command the radio
+        delayed is caught up, not carried as lag into every later segment), never more than catch_up_limit before
+        arrival and never after it; an unstamped command (0) starts on arrival."""
+        stamp = getattr(cmd, "header", None)
+        issued = stamp.stamp.sec + 1e-9 * stamp.stamp.nanosec if stamp is not None else 0.0
+        if issued <= 0.0 or self.cfg.catch_up_limit <= 0.0:
+            return now
+        return min(now, max(issued, now - self.cfg.catch_up_limit))
+
     def on_command(self, now: float, cmd) -> Verdict:
         """Check a BarrelCommand (or any object with its fields); a rejected one changes nothing but the report."""
         verdict = check_command(cmd, self.cfg.barrel_id, self.last_accepted_seq, self.watchdog.enabled,
@@ -134,7 +148,7 @@ class LocalController:
                 self.state, self.hold_setpoint, self.segment = BarrelStatus.STATE_HOLDING, self.wheels, None
                 self.pid.reset()
             else:
-                self.state, self.segment = BarrelStatus.STATE_MOVING, (now, plan)
+                self.state, self.segment = BarrelStatus.STATE_MOVING, (self._segment_start(now, cmd), plan)
                 self.pid.reset()
         self.log.append(("debug", f"accepted seq {cmd.seq} {MODE_NAMES[cmd.mode]}"))
         return verdict

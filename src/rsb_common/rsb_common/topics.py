@@ -21,6 +21,9 @@ QOS = {
     # until the barrel's status acknowledges it (rsb_lead.command_link), and its writer stays reliable for every
     # other reader (recorder, the sim's radio model).
     "radio_command": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 200},
+    # The lead's reader of a barrel's odometry: the newest pose is what counts, and a reliable reader would hold every
+    # later one back until a lost one is repaired (the lead's heading estimate would lag by seconds).
+    "radio_stream": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 5},
     # Latched state: the newest value reaches late joiners too (the plan, the deployment's phase).
     "latched": {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1},
 }

@@ -109,7 +109,8 @@ class LeadNode(Node):
         for i in self.ids:
             self.create_subscription(BarrelStatus, topics.barrel_topic(i, "status"),
                                      lambda m, i=i: self._on_status(i, m), rel)
-            self.create_subscription(Odometry, topics.barrel_topic(i, "odom"), lambda m, i=i: self._on_odom(i, m), rel)
+            self.create_subscription(Odometry, topics.barrel_topic(i, "odom"), lambda m, i=i: self._on_odom(i, m),
+                                     qos_profile("radio_stream"))
         self.create_subscription(LaserScan, topics.SCAN, self._on_scan, qos_profile("sensor"))
         self.create_service(Trigger, topics.LEAD_STOP_SERVICE, self._on_stop)
         self.create_service(Trigger, topics.LEAD_RESUME_SERVICE, self._on_resume)
