@@ -79,7 +79,20 @@ class Probe:
         self.proc.wait(timeout=30)
 
 
-def test_each_host_has_only_its_own_interfaces(bed):
+def _root_links() -> list[str]:
+    return sorted(link["ifname"] for link in json.loads(netbed.ip("-j", "link", "show").stdout))
+
+
+def test_each_host_has_only_its_own_interfaces(tmp_path):
+    root = _root_links()
+    with netbed.NetBed(2, tmp_path / "bed", tag=f"i{os.getpid() % 100000}") as bed:
+        assert _root_links() == root                # every device was made inside the bed's namespaces
+        _check_hosts(bed)
+    assert _root_links() == root
+    assert not [ns for ns in netbed.ip("netns", "list").stdout.split() if ns.startswith(f"rsbi{os.getpid() % 100000}-")]
+
+
+def _check_hosts(bed):
     for host in bed.hosts:
         expected = {"lo", "eth0"} | ({"radio0"} if host in bed.radio_hosts else set())
         assert set(bed.interfaces(host)) == expected, (host, bed.interfaces(host))

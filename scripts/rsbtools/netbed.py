@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from . import paths
+from .procs import child_setup
 
 SUBNET = "10.213.78"              # private test addresses; host k of the bed is SUBNET.(10 + k)
 WRITER_HEARTBEAT_MS = 100         # reliable writers announce every 100 ms: a lost sample is repaired within ~0.1 s
@@ -143,7 +144,7 @@ class NetBed:
             argv += ["--tun", f"{host}={self.ns(host)}:{self.addr[host]}"]
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(paths.REPO / "scripts"), os.environ.get("PYTHONPATH", "")]))
         self.radio = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                      text=True, env=env)
+                                      text=True, env=env, preexec_fn=child_setup)     # dies with the bed's owner
         line = self.radio.stdout.readline()
         if line.strip() != "ready":
             err = self.radio.stderr.read() if self.radio.poll() is not None else ""

@@ -19,7 +19,7 @@ PR_SET_PDEATHSIG = 1
 _libc = ctypes.CDLL(None, use_errno=True)
 
 
-def _child_setup() -> None:   # runs in the child between fork and exec
+def child_setup() -> None:   # runs in the child between fork and exec (also the test bed's radio)
     _libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     # A shell starts background jobs with SIGINT ignored, and an ignored signal survives exec: the
     # nodes would not hear stop_all's SIGINT when rsb itself runs under nohup or `&`.
@@ -32,7 +32,7 @@ class Child:
         self.log_path = Path(log_dir) / f"{name}.log"
         self._log = open(self.log_path, "w", buffering=1)
         self.proc = subprocess.Popen(self.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, preexec_fn=_child_setup, text=True,
+                                     stderr=subprocess.STDOUT, preexec_fn=child_setup, text=True,
                                      # own session: a terminal Ctrl-C reaches only the supervisor
                                      start_new_session=True,
                                      errors="replace", bufsize=1)

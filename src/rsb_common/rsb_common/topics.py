@@ -126,12 +126,13 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
             TopicSpec(barrel_topic(i, "command"), "rsb_msgs/msg/BarrelCommand",
                       "sim_node (radio model)" if simulated_radio else "lead_node", f"barrel_{i}",
                       "one per period (5 s, 0.2 Hz) while deploying, plus identification and corrections, "
-                      "retransmitted until acknowledged", "reliable", None),
+                      "2 copies, resent every 0.25 s until acknowledged; the barrel reads it best effort (radio_command)",
+                      "reliable", None),
             TopicSpec(barrel_topic(i, "status"), "rsb_msgs/msg/BarrelStatus", f"barrel_{i}", "lead_node",
                       "2 Hz and on every accepted or rejected command", "reliable", 2.0),
             TopicSpec(barrel_topic(i, "odom"), "nav_msgs/msg/Odometry", f"barrel_{i}", "lead_node",
                       "10 Hz dead-reckoned pose in the barrel's odom frame (REP-105: continuous, never reset; "
-                      "the map-frame pose is in BarrelStatus)", "reliable", 10.0),
+                      "the map-frame pose is in BarrelStatus); the lead reads it best effort (radio_stream)", "reliable", 10.0),
             TopicSpec(barrel_topic(i, "wheel_cmd"), "rsb_msgs/msg/WheelCommand", f"barrel_{i}", "sim_node",
                       "20 Hz (control cycle 0.05 s)", "reliable", 20.0),
             TopicSpec(barrel_topic(i, "wheel_state"), "rsb_msgs/msg/WheelState", "sim_node", f"barrel_{i}",
