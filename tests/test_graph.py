@@ -267,5 +267,6 @@ def test_playback_republishes_with_original_timing(recorded, rclpy_context, ros_
     assert [c for _, c in got["hb"]] == recorded_hb
     assert got["cmd"] >= 1
     span = got["hb"][-1][0] - got["hb"][0][0]
-    assert span == pytest.approx((len(recorded_hb) - 1) * 0.1 / 2, rel=0.2)
+    logged = [t for _, t, _ in bag_messages(recorded["bag"], topics.HEARTBEAT)]     # the times play replays
+    assert span == pytest.approx((logged[-1] - logged[0]) * 1e-9 / 2, rel=0.2), (span, logged[0], logged[-1])
     node.destroy_node()

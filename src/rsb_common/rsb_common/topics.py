@@ -102,7 +102,7 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
         TopicSpec(SIM_EVENTS, "rsb_msgs/msg/SimEvent", "sim_node", "analysis, tests",
                   "on change: contact, work area left/entered, faults", "events", None),
         TopicSpec(HEARTBEAT, "rsb_msgs/msg/Heartbeat", "lead_node", "every barrel_node",
-                  "40 Hz (heartbeat_rate)", "heartbeat", 40.0),
+                  "50 Hz (heartbeat_rate)", "heartbeat", 50.0),
         TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "lead_node, sim_node", "operator",
                   "1 Hz from each publisher", "reliable", 2.0),
         TopicSpec(LEAD_PLAN, "rsb_msgs/msg/Plan", "lead_node", "analysis, operator",

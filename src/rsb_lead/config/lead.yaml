@@ -4,7 +4,7 @@ lead_node:
     scenario: ""                  # path of the scenario YAML (required)
     barrel_count: 0               # command the first N barrels of the scenario; 0 = all
     command_period: 5.0           # s, one command per barrel per period (thesis: 0.2 Hz)
-    heartbeat_rate: 40.0          # Hz, RF heartbeat: 12 inside the barrels' 0.5 s timeout less 0.2 s of jitter (docs/reliability.md)
+    heartbeat_rate: 50.0          # Hz, RF heartbeat: 15 inside the barrels' 0.5 s timeout less 0.2 s of jitter (docs/reliability.md)
     ack_timeout: 0.25             # s, resend an unacknowledged command every ack_timeout (a BarrelStatus acknowledges)
     max_retransmissions: 12       # per command (3 s of resends at most, within its period)
     command_copies: 2             # copies of each transmission: a 30 %-loss radio loses both 9 % of the time, not 30 %

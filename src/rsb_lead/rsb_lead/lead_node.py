@@ -9,12 +9,15 @@ std_srvs/Trigger services /lead/stop and /lead/resume (heartbeat run-enable, at 
 rsb_msgs/LeadState and rsb_msgs/Plan (latched). A deployment that stops (deviation, a barrel lost from view,
 a barrel's fault) turns run-enable off. Every goal check, every plan and the Plan message's serialization
 run in the worker, a separate process (a thread would share the interpreter lock with the executor and
-delay the heartbeat while the planner computes); the executor that sends the heartbeat polls their futures.
+delay the heartbeat while the planner computes); the main executor polls their futures. The heartbeat has a
+node of its own, `lead_heartbeat`, spun by its own executor in its own thread with its own /clock subscription:
+a long callback of the main executor (a scan, the plan's publication) never holds a heartbeat back.
 """
 from __future__ import annotations
 
 import math
 import multiprocessing
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -22,8 +25,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -98,7 +105,7 @@ class LeadNode(Node):
         self._plan_published = None
 
         rel = qos_profile("reliable")
-        self.hb_pub = self.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
+        self._arm_lock = threading.Lock()      # run_enable, reenable_until: the heartbeat thread and the executor
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, rel)
         self.plan_pub = self.create_publisher(PlanMsg, topics.LEAD_PLAN, qos_profile("latched"))
         self.state_pub = self.create_publisher(LeadState, topics.LEAD_STATE, qos_profile("latched"))
@@ -118,7 +125,7 @@ class LeadNode(Node):
         self._goal = None                # the Deploy goal in progress (ServerGoalHandle), None when idle
         self.deploy_server = ActionServer(self, Deploy, topics.LEAD_DEPLOY_ACTION, self._execute_goal,
                                           goal_callback=self._on_goal, cancel_callback=self._on_cancel)
-        self.create_timer(1.0 / p["heartbeat_rate"], self._heartbeat)
+        self._start_heartbeat(p["heartbeat_rate"])
         self.create_timer(0.1, self._tick)
         self.create_timer(min(p["ack_timeout"], p["command_period"]) / 4.0, self._retransmit)
         self.create_timer(1.0 / p["diagnostics_rate"], self._diagnostics)
@@ -129,7 +136,7 @@ class LeadNode(Node):
                                f"heartbeat {p['heartbeat_rate']} Hz, autostart {p['autostart']}")
 
     def _params(self) -> dict:
-        defaults = {"scenario": "", "barrel_count": 0, "command_period": 5.0, "heartbeat_rate": 40.0,
+        defaults = {"scenario": "", "barrel_count": 0, "command_period": 5.0, "heartbeat_rate": 50.0,
                     "ack_timeout": 0.25, "max_retransmissions": 12, "command_copies": 2, "diagnostics_rate": 1.0,
                     "reenable_pulse": 0.5, "command_topic_prefix": "", "autostart": True,
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
@@ -165,19 +172,58 @@ class LeadNode(Node):
         return lambda starts: self.pool.submit(plan_scenario, scenario, self.planner_cfg, starts)
 
     # -- heartbeat and operator interface -----------------------------------------------------
-    def _heartbeat(self) -> None:
-        if self.reenable_until is not None and self._now() >= self.reenable_until:
-            self.reenable_until, self.run_enable = None, True
-            self.get_logger().info("run-enable on: team re-armed")
-        self.hb_counter += 1
-        hb = Heartbeat(session=self.session, counter=self.hb_counter, run_enable=self.run_enable)
-        hb.header.stamp = self.get_clock().now().to_msg()
+    def _start_heartbeat(self, rate: float) -> None:
+        """The heartbeat's node and executor thread. On sim time one heartbeat goes out per 1/rate of sim time, on the
+        /clock message that reaches it, stamped with that time (an rcl timer skips a period whenever its callback
+        is late, and this process shares one interpreter lock); on wall time, a timer."""
+        self.hb_node = Node("lead_heartbeat", context=self.context,
+                            parameter_overrides=[Parameter("use_sim_time", value=False)])
+        self.hb_pub = self.hb_node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
+        self._hb_period_ns, self._hb_next_ns = round(1e9 / rate), None
+        if self.get_parameter("use_sim_time").value:
+            self.hb_node.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos_profile("reliable", depth=100))
+        else:
+            self.hb_node.create_timer(1.0 / rate, lambda: self._heartbeat(self.hb_node.get_clock().now()))
+        self._hb_executor = SingleThreadedExecutor(context=self.context)
+        self._hb_executor.add_node(self.hb_node)
+        self._hb_stop = threading.Event()
+        self._hb_thread = threading.Thread(target=self._spin_heartbeat, name="heartbeat", daemon=True)
+        self._hb_thread.start()
+
+    def _spin_heartbeat(self) -> None:
+        while not self._hb_stop.is_set() and self.context.ok():
+            self._hb_executor.spin_once(timeout_sec=0.1)
+
+    def _on_clock(self, msg: ClockMsg) -> None:       # in the heartbeat thread
+        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if t <= 0:
+            return                                      # sim time has not started
+        if self._hb_next_ns is None or t < self._hb_next_ns - 2 * self._hb_period_ns:   # first, or the clock went back
+            self._hb_next_ns = t
+        if t >= self._hb_next_ns:
+            self._hb_next_ns += self._hb_period_ns
+            if self._hb_next_ns <= t:                   # /clock slower than the heartbeat: one per clock message
+                self._hb_next_ns = t + self._hb_period_ns
+            self._heartbeat(Time(nanoseconds=t))
+
+    def _heartbeat(self, now: Time) -> None:         # in the heartbeat thread
+        with self._arm_lock:
+            rearmed = self.reenable_until is not None and now.nanoseconds * 1e-9 >= self.reenable_until
+            if rearmed:
+                self.reenable_until, self.run_enable = None, True
+            self.hb_counter += 1
+            hb = Heartbeat(session=self.session, counter=self.hb_counter, run_enable=self.run_enable)
+        hb.header.stamp = now.to_msg()
         self.hb_pub.publish(seal_heartbeat(hb, self.key))
+        if rearmed:
+            self.get_logger().info("run-enable on: team re-armed")
 
     def global_stop(self, reason: str) -> None:
-        if self.run_enable or self.reenable_until is not None:
+        with self._arm_lock:
+            was_armed = self.run_enable or self.reenable_until is not None
+            self.run_enable, self.reenable_until, self.stop_reason = False, None, reason
+        if was_armed:
             self.get_logger().error(f"GLOBAL STOP: {reason}")
-        self.run_enable, self.reenable_until, self.stop_reason = False, None, reason
         self.deployment.stop(self._now(), reason)
 
     def _on_stop(self, request, response):
@@ -187,8 +233,9 @@ class LeadNode(Node):
 
     def _on_resume(self, request, response):
         # Hold run-enable off for a moment, then on: the rising edge clears every barrel's latch.
-        self.run_enable, self.stop_reason = False, ""
-        self.reenable_until = self._now() + self.p["reenable_pulse"]
+        with self._arm_lock:
+            self.run_enable, self.stop_reason = False, ""
+            self.reenable_until = self._now() + self.p["reenable_pulse"]
         response.success, response.message = True, f"run-enable on in {self.p['reenable_pulse']} s"
         return response
 
@@ -550,6 +597,11 @@ class LeadNode(Node):
         self.diag_pub.publish(arr)
 
     def destroy_node(self):
+        if getattr(self, "_hb_thread", None) is not None:
+            self._hb_stop.set()
+            self._hb_thread.join(timeout=2.0)
+            self._hb_executor.shutdown(timeout_sec=0)
+            self.hb_node.destroy_node()
         for proc in list(getattr(self.pool, "_processes", {}).values()):   # a plan in progress is not waited for
             proc.terminate()
         self.pool.shutdown(wait=False, cancel_futures=True)
