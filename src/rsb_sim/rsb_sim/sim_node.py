@@ -104,6 +104,7 @@ class SimNode(Node):
         self.lockstep_timeout = p["lockstep_timeout"]
         self.clock_steps = max(1, round(p["clock_period"] / self.dt))
         self.waiting_since = None        # wall time the lock-step began waiting for the barrels
+        self.overdue_since = None        # the lock-step wait passed its timeout at this sim time (judged next tick)
         self.last_cmd_time = np.full(len(self.ids), -1.0)
         self.lockstep_timeouts = 0
         self.clipped = dict.fromkeys(self.ids, 0)
@@ -275,7 +276,12 @@ class SimNode(Node):
             return True
         if bool(np.all(self.last_cmd_time >= self._t() - 1e-9)):
             return True
-        if now - self.waiting_since < self.lockstep_timeout:
+        if now - self.waiting_since < self.lockstep_timeout or self.overdue_since != self._t():
+            if now - self.waiting_since >= self.lockstep_timeout:
+                # Past the timeout, but judged on the next tick: after a stall of this process the answers that
+                # came meanwhile wait in the subscriptions' queues, and the executor runs this timer first.
+                self.overdue_since = self._t()
+                return False
             if np.any(self.last_cmd_time < 0.0):
                 # Start-up handshake: a barrel's /clock reader can match after the first clock messages went out
                 # (best effort and volatile, the QoS of rclpy's time source), and then waits for a time this node
