@@ -81,13 +81,23 @@ def bag_messages(bag, topic_prefix=""):
             yield conn.topic, stamp, reader.deserialize(raw, conn.msgtype)
 
 
+def log_tails(logs: Path | None, lines: int = 15) -> str:
+    """The last lines of every node's log in a run's log folder (for a failure's message)."""
+    if logs is None or not Path(logs).is_dir():
+        return ""
+    return "\n".join(f"--- {f.name}\n" + "\n".join(f.read_text(errors="replace").splitlines()[-lines:])
+                     for f in sorted(Path(logs).glob("*.log")))
+
+
 OPERATOR_WAIT = 300.0   # s wall at most for any one event (identification and planning under load)
 
 
 class Operator:
     """An rclpy node on the run's domain: the Deploy action client, the latest LeadState and barrel statuses."""
 
-    def __init__(self, domain_id: int, barrels: int):
+    def __init__(self, domain_id: int, barrels: int, proc=None, logs: Path | None = None):
+        """proc, logs: the `rsb run` being watched and its log folder; a wait then ends at once if the run exits,
+        with its output, and a wait that times out prints the tail of every node's log (shown on failure)."""
         import rclpy
         from rclpy.action import ActionClient
         from rclpy.executors import SingleThreadedExecutor
@@ -98,6 +108,7 @@ class Operator:
         from rsb_msgs.msg import BarrelStatus, LeadState
 
         self.Deploy = Deploy
+        self.proc, self.logs = proc, logs
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain_id)
         self.node = rclpy.create_node("deploy_probe", context=self.ctx)
@@ -114,7 +125,12 @@ class Operator:
     def spin_until(self, cond, timeout=OPERATOR_WAIT) -> bool:
         end = time.monotonic() + timeout
         while not cond():
+            if self.proc is not None and self.proc.poll() is not None:
+                out, err = self.proc.communicate()
+                raise AssertionError(f"the run exited with code {self.proc.returncode} while the test waited:\n"
+                                     f"{out[-2000:]}\n{err[-3000:]}\n{log_tails(self.logs)}")
             if time.monotonic() > end:
+                print(f"Operator: no event within {timeout:.0f} s\n{log_tails(self.logs)}")
                 return False
             self.ex.spin_once(timeout_sec=0.05)
         return True

@@ -48,7 +48,7 @@ def graph(tmp_path_factory, ros_domain):
                      scenario=REPO / "scenarios" / "lane_closure_field_test.yaml")
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"], BARRELS)
+    op = Operator(info["domain_id"], BARRELS, proc, bag.parent / "bag.logs")
     out = {"bag": bag, "pids": list(info["pids"].values())}
     try:
         assert op.client.wait_for_server(timeout_sec=60.0), "no /lead/deploy action server"

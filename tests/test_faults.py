@@ -37,7 +37,7 @@ def test_lead_killed_mid_move_every_barrel_stops(tmp_path, ros_domain):
     proc = start_run(bag, "--duration", 600, "--keep-going", idle=False)
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"], BARRELS)
+    op = Operator(info["domain_id"], BARRELS, proc, bag.parent / "bag.logs")
     try:
         moving = lambda: (op.state is not None and op.state.phase == LeadState.PHASE_EXECUTE  # noqa: E731
                           and sum(s.state == BarrelStatus.STATE_MOVING for s in op.status.values()) >= 1)
@@ -95,7 +95,7 @@ def _fault_mid_move(tmp_path, kind: int, wheel: int = 0):
     proc = start_run(bag, "--duration", 600, "--stay", idle=False)
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"], BARRELS)
+    op = Operator(info["domain_id"], BARRELS, proc, bag.parent / "bag.logs")
     client = op.node.create_client(InjectFault, topics.SIM_FAULT_SERVICE)
     flags = {}
     try:
@@ -230,7 +230,7 @@ def test_a_rogue_flood_during_a_deployment_moves_nothing_and_the_deployment_comp
     proc = start_run(bag, "--duration", 900, "--stay", idle=False)
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"], BARRELS)
+    op = Operator(info["domain_id"], BARRELS, proc, bag.parent / "bag.logs")
     stop, counts = threading.Event(), {"commands": 0, "heartbeats": 0}
     rogue = threading.Thread(target=_flood, args=(info["domain_id"], info["key_file"], stop, counts), daemon=True)
     try:
@@ -290,7 +290,7 @@ def test_the_recorder_killed_loses_at_most_the_last_second(tmp_path, ros_domain)
     proc = start_run(bag, "--barrels", 2, "--duration", 60, "--keep-going")
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"], 2)
+    op = Operator(info["domain_id"], 2, proc, bag.parent / "bag.logs")
     clock = {"t": 0.0}
     op.node.create_subscription(Clock, topics.CLOCK, lambda m: clock.update(t=m.clock.sec + 1e-9 * m.clock.nanosec),
                                 qos_profile("reliable"))

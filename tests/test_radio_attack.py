@@ -43,7 +43,7 @@ def formation(tmp_path_factory, ros_domain):
     proc = start_run(bag, "--duration", 900, "--stay", "--keep-going", idle=False)
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
-    op = Operator(info["domain_id"], BARRELS)
+    op = Operator(info["domain_id"], BARRELS, proc, bag.parent / "bag.logs")
     node, rel = op.node, qos_profile("reliable")
     truth, overheard, diag, events, levels = {}, [], {}, [], {}
     node.create_subscription(PoseArray, topics.GROUND_TRUTH, lambda m: truth.update(

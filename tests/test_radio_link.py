@@ -95,6 +95,19 @@ def test_a_silent_link_is_lost_once_and_comes_back():
     assert link.heard_from(21.0) and not link.lost
 
 
+def test_only_a_refusal_of_a_pending_command_of_ours_counts():
+    """A stranger's rejected seq (a forged 4e9, an old replay) or an authentication failure of our own seq (a forger
+    racing the lead) is not the barrel refusing our command; a semantic refusal of our pending seq is, once."""
+    link = CommandLink(1)
+    link.issue(0.0), link.issue(5.0)
+    assert not link.acknowledge(1, 4_000_000_001, "mac does not verify")     # not a seq we sent
+    assert not link.acknowledge(1, 1, "stale")                                # one it accepted
+    assert not link.acknowledge(1, 2, "mac does not verify", refusal=False)   # ours, but a stranger's copy
+    assert link.acknowledge(1, 2, "run-enable is off") and link.rejected == {2: "run-enable is off"}
+    assert not link.acknowledge(1, 2, "run-enable is off")                    # reported once
+    assert not link.acknowledge(2, 2, "") and link.acknowledged
+
+
 def test_a_repeat_of_the_accepted_command_is_acknowledged_not_counted():
     guard, ctl = _armed()
     c = BarrelCommand(barrel_id=1, session=SESSION, barrel_boot=BOOT, seq=1, mode=BarrelCommand.MODE_HOLD)

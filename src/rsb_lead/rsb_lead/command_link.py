@@ -20,7 +20,7 @@ class Link:
     acked_seq: int = 0
     retransmissions: int = 0     # of the newest command
     total_retransmissions: int = 0
-    rejected: dict = field(default_factory=dict)   # seq -> reason detail
+    rejected: dict = field(default_factory=dict)   # seq -> reason detail, for commands of ours the barrel refused
     heard: float | None = None   # time of the newest authentic status (None: none yet)
     lost: bool = False           # silent for longer than the link timeout (until its next authentic status)
 
@@ -33,10 +33,18 @@ class Link:
         self.sent_time, self.retransmissions = now, 0
         return self.seq
 
-    def acknowledge(self, last_accepted_seq: int, last_rejected_seq: int = 0, detail: str = "") -> None:
+    def acknowledge(self, last_accepted_seq: int, last_rejected_seq: int = 0, detail: str = "",
+                    refusal: bool = True) -> bool:
+        """Take a status's acknowledgement. True if it newly reports a refusal of a command of ours that the barrel
+        has not accepted (acked_seq < last_rejected_seq <= seq). A rejection of any other seq is a stranger's message
+        (forged, replayed, or a guessed seq) and says nothing about ours; refusal=False marks a reason that is a
+        link error or an authentication failure, which a stranger can cause for our own seq by racing us, so it is
+        not taken as the barrel refusing our command either (the retransmission decides)."""
         self.acked_seq = max(self.acked_seq, last_accepted_seq)
-        if last_rejected_seq and last_rejected_seq not in self.rejected:
-            self.rejected[last_rejected_seq] = detail
+        if not (refusal and self.acked_seq < last_rejected_seq <= self.seq) or last_rejected_seq in self.rejected:
+            return False
+        self.rejected[last_rejected_seq] = detail
+        return True
 
     def heard_from(self, now: float) -> bool:
         """An authentic status arrived; True if the link had been lost (it is back)."""

@@ -61,6 +61,10 @@ from .planner import choose_targets, config_for, plan_scenario, with_targets
 
 GOAL_POLL_PERIOD = 0.05       # s, how often a Deploy goal's coroutine looks at the deployment
 FEEDBACK_PERIOD = 0.5     # s of lead time between Deploy feedback messages (and on every phase change)
+# Rejections that are not the barrel refusing a command of ours: a corrupt copy, or a stranger's message with our seq
+# (a forger can race the lead for its next seq); the retransmission settles those.
+NOT_A_REFUSAL = (BarrelStatus.REJECT_INTEGRITY, BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_REPLAY,
+                 BarrelStatus.REJECT_STALE_SEQ, BarrelStatus.REJECT_DUPLICATE_SEQ)
 
 
 class LeadNode(Node):
@@ -398,9 +402,8 @@ class LeadNode(Node):
         if msg.session == self.session:        # its seq numbers are ours
             if msg.last_accepted_seq > link.acked_seq:
                 self.deployment.on_acknowledged(i, self._now())
-            new_refusal = msg.last_rejected_seq and msg.last_rejected_seq not in link.rejected
-            link.acknowledge(msg.last_accepted_seq, msg.last_rejected_seq, msg.last_reject_detail)
-            if new_refusal and msg.last_rejected_seq > link.acked_seq:   # refused, not a repeat of one it took
+            if link.acknowledge(msg.last_accepted_seq, msg.last_rejected_seq, msg.last_reject_detail,
+                                refusal=msg.last_reject_reason not in NOT_A_REFUSAL):
                 self.deployment.on_refused(i, self._now(), msg.last_reject_detail)
         if msg.fault_flags & STOP_FAULTS:
             self.global_stop(f"barrel {i} reports fault flags 0x{msg.fault_flags:x}")
