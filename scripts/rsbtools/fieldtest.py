@@ -72,6 +72,7 @@ def main_campaign(args) -> int:
 
     from rsb_common.scenario import load_scenario
     from rsb_experiments.field_test import run_field_test
+    from rsb_lead.deployment import DeployConfig
     from rsb_lead.placement import random_shoulder
 
     from .experiments import configured_controller, configured_plant
@@ -85,6 +86,7 @@ def main_campaign(args) -> int:
         plant, errors = configured_plant(seed=seed)
         r = run_field_test(sc, plant, errors, configured_controller(), max_time=args.max_time)
         rows.append({"seed": seed, "phase": r.phase, "reason": r.reason, "max_deviation_m": r.max_deviation_m,
+                     "lead_deviation_m": r.lead_deviation_m,
                      "max_final_error_m": max(r.final_errors.values(), default=math.nan),
                      "min_separation_m": r.min_separation_m, "collisions": r.collisions,
                      "work_area_violations": r.work_area_violations, "completion_time_s": r.completion_time_s,
@@ -95,6 +97,7 @@ def main_campaign(args) -> int:
                "work_area_violations": sum(r["work_area_violations"] for r in rows),
                "min_separation_m": min(r["min_separation_m"] for r in rows),
                "max_deviation_m": max(r["max_deviation_m"] for r in rows),
+               "max_lead_deviation_m": max(r["lead_deviation_m"] for r in rows),
                "max_final_error_m": max((r["max_final_error_m"] for r in done), default=math.nan),
                "completion_over_lower_bound_median": float(np.median(ratios)) if ratios else None,
                "completion_over_lower_bound_worst": max(ratios) if ratios else None}
@@ -104,6 +107,8 @@ def main_campaign(args) -> int:
     print(f"  work-area violations:   {summary['work_area_violations']}")
     print(f"  min separation:         {summary['min_separation_m']:.2f} m")
     print(f"  max deviation:          {summary['max_deviation_m'] * 100:.1f} cm (thesis 23)")
+    print(f"  max lead deviation:     {summary['max_lead_deviation_m'] * 100:.1f} cm (fix to the planned position "
+          f"at that time; the lead stops the team at {DeployConfig().deviation_limit * 100:.0f})")
     print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (thesis 11)")
     if ratios:
         print(f"  completion / lower bound: median {summary['completion_over_lower_bound_median']:.2f}, "

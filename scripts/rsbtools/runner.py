@@ -21,6 +21,8 @@ from .procs import Child, stop_all
 from .recorder import DRAIN_LIMIT, READY_SERVICE
 from .runend import ABSOLUTE_LIMIT_S, RunEnd
 
+ANSWER_TIMEOUT = 10.0      # s wall for an answer to one request to a run's Trigger service (_call)
+ANSWER_TRIES = 3
 STARTUP_TIMEOUT = 90.0     # s wall, for every node and the recorder to appear in the graph
 STALL_TIMEOUT = 15.0       # s wall without a /clock message while running
 
@@ -296,16 +298,26 @@ class Supervisor:
             self._write_run_json()
 
     def _call(self, service: str):
+        """Call an idempotent Trigger of the run (sim start, recorder ready). A server can drop its response when
+        its response writer has not yet matched our reader (rmw_fastrtps#842, "failed to send response (timeout)"),
+        and the request is then answered never: after ANSWER_TIMEOUT it is asked again, at most ANSWER_TRIES times."""
         from std_srvs.srv import Trigger
         client = self.node.create_client(Trigger, service)
         if not client.wait_for_service(timeout_sec=30.0):
             raise RunError(f"{service} not available")
-        fut = client.call_async(Trigger.Request())
-        while not fut.done():
-            self.executor.spin_once(timeout_sec=0.1)
-            self.check_children()
-        self.node.destroy_client(client)
-        return fut.result()
+        for attempt in range(1, ANSWER_TRIES + 1):
+            fut = client.call_async(Trigger.Request())
+            asked = time.monotonic()
+            while not fut.done() and time.monotonic() - asked < ANSWER_TIMEOUT:
+                self.executor.spin_once(timeout_sec=0.1)
+                self.check_children()
+            if fut.done():
+                self.node.destroy_client(client)
+                return fut.result()
+            client.remove_pending_request(fut)
+            self.log(f"[rsb run] no answer from {service} within {ANSWER_TIMEOUT:g} s (attempt {attempt} of "
+                     f"{ANSWER_TRIES}: a response lost to discovery); asking again")
+        raise RunError(f"no answer from {service} after {ANSWER_TRIES} requests of {ANSWER_TIMEOUT:g} s each")
 
     def wait_ready(self) -> None:
         """Every node in the ROS graph, then every recorder subscription matched (a graph check, not a sleep)."""

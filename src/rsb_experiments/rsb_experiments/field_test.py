@@ -38,6 +38,7 @@ class FieldResult:
     makespan_s: float | None
     lower_bound_s: float | None
     completion_time_s: float | None
+    lead_deviation_m: float = 0.0  # the lead's own figure: fix to the planned position at that time (deviation_limit)
 
 
 def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: OdometryErrors = OdometryErrors(),
@@ -112,7 +113,7 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
                          scenario.world.work_area, radius, completion, bound)
     return FieldResult(dep.phase, dep.reason, h.t, figs["final_error_m"], figs["max_deviation_m"],
                        figs["min_separation_m"], figs["collisions"], figs["work_area_violations"],
-                       dep.plan.plan.makespan if dep.plan else None, bound, completion)
+                       dep.plan.plan.makespan if dep.plan else None, bound, completion, dep.max_deviation)
 
 
 def _planner_now(scenario, cfg):

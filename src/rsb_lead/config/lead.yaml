@@ -24,4 +24,6 @@ lead_node:
     guard_max_replacements: 3     # re-placements after one deployment; beyond that the lead only reports
     link_timeout: 3.0             # s without an authentic BarrelStatus (2 Hz): the barrel's radio link is lost;
                                   # stops a moving team, reported while the formation stands (docs/reliability.md)
+    link_wait: 60.0               # s a deployment waits for every barrel's radio link before it starts (an authentic
+                                  # status in this session and a matched command reader); then it fails, naming them
     key_file: ""                  # required: the work zone's radio key (hex, mode 0600; docs/security.md)

@@ -34,6 +34,7 @@ from rsb_msgs.msg import BarrelCommand, BarrelStatus, LeadState
 from . import formation_guard as fg
 from .lead_interfaces import PHASE_NAMES
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
+from .travel_scale import TravelScale
 
 # Barrel faults that stop the whole team (BarrelStatus.FAULT_*, kept equal by a test).
 STOP_FAULTS = BarrelStatus.FAULT_DISCREPANCY | BarrelStatus.FAULT_WHEEL_STATE_STALE
@@ -86,6 +87,7 @@ class BarrelTrack:
     odom_yaw: float | None = None
     odom: tuple | None = None         # the barrel's dead reckoning (x, y, yaw) in its continuous odom frame
     odom_at_fix: tuple | None = None  # its value when the latest fix was taken
+    travel: TravelScale = field(default_factory=TravelScale)   # true over dead-reckoned travel (travel_scale)
 
 
 class Deployment:
@@ -103,6 +105,7 @@ class Deployment:
         self.events = []                  # (time, phase) transitions
         self._ident = None
         self._nudge_sent = None           # when the nudge of the barrel being identified was sent
+        self._nudge_odom = None           # that barrel's odometry then (for its travel scale)
         self._return_sent = None          # when every barrel was sent its nudge back
         self.acked = {}                   # barrel -> when it last acknowledged a new command (on_acknowledged)
         self.refused = {}                 # barrel -> (when, why) it last refused a command (on_refused)
@@ -258,7 +261,7 @@ class Deployment:
             k = self._ident.next_barrel()
             if k is None:
                 return self._identified(now)
-            self._nudge_sent = now
+            self._nudge_sent, self._nudge_odom = now, self.tracks[k].odom
             return [Command(k, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0), cfg.nudge_duration, True)]
         k = self._ident.next_barrel()
         end = self._move_end([k], self._nudge_sent)
@@ -287,6 +290,9 @@ class Deployment:
         tr = self.tracks[k]
         tr.fix, tr.fix_time = tuple(after), now
         _heading_from_nudge(tr, moved)
+        if self._nudge_odom is not None and tr.odom is not None:      # at rest before and after: a first scale
+            tr.travel.step(float(np.hypot(*moved)), math.dist(tr.odom[:2], self._nudge_odom[:2]),
+                           min_step=0.6 * cfg.nudge_distance)
         self.log.append(("info", f"barrel {k} identified at ({after[0]:.2f}, {after[1]:.2f}), heading "
                                  f"{math.degrees(tr.heading.heading):.0f} deg"))
         return []
@@ -383,8 +389,10 @@ class Deployment:
             bp = plan.barrels[i]
             seg = bp.segments[k] if k < len(bp.segments) else ("hold", None, None)
             measured = self._measured(i)
+            tr = self.tracks[i]
+            tr.travel.sample(tr.fix, tr.odom_at_fix)
             if seg[0] == "move":
-                x, y = bp.path.points(seg[2])
+                x, y = tr.travel.waypoint(measured, bp.path.points(seg[2]))
                 yaw = float(bp.path.yaw(seg[2]))
                 # arrive tangent to the global path (order-3 local path, eq. 4-7), so the next segment starts on
                 # it; if the turn asked is too sharp for a cubic, let the barrel take its parabola
@@ -417,13 +425,16 @@ class Deployment:
         out = []
         for i in self.ids:
             measured = self._measured(i)
+            tr = self.tracks[i]
+            tr.travel.sample(tr.fix, tr.odom_at_fix)
             if errors[i] > self.cfg.final_tolerance:
-                tx, ty = self.plan.targets[i]
+                tx, ty = tr.travel.waypoint(measured, self.plan.targets[i])
                 out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (tx, ty, measured[2]), self.cfg.correction_duration))
             else:
                 out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0))
         self.log.append(("info", f"correction {self._corrections}: " + ", ".join(
-            f"{i}: {e * 100:.1f} cm" for i, e in errors.items())))
+            f"{i}: {e * 100:.1f} cm" for i, e in errors.items()) + "; travel scale " + ", ".join(
+            f"{i}: {self.tracks[i].travel.scale:.3f}" for i in self.ids)))
         return out
 
     # -- after done: the formation guard's policy ----------------------------------------------

@@ -90,6 +90,7 @@ class LeadNode(Node):
         self.last_cmd = {}
         self.run_enable = True
         self.reenable_until = None       # while set, run_enable is held false to re-arm latched barrels
+        self._link_wait_since = None     # a checked goal waits from this time for every radio link (_poll_start)
         self.stop_reason = ""
         self.hb_counter = 0
         self.scans = 0
@@ -146,13 +147,13 @@ class LeadNode(Node):
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
                     "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": "",
                     "guard_tolerance": 0.15, "guard_search_radius": 3.0, "guard_max_replacements": 3,
-                    "link_timeout": 3.0}
+                    "link_timeout": 3.0, "link_wait": 60.0}
         p = declare_params(self, defaults)
         if p["planner_mode"] not in MODES:
             raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
         require_positive(p, ("command_period", "heartbeat_rate", "ack_timeout", "diagnostics_rate", "reenable_pulse",
                              "deviation_limit", "final_tolerance", "association_gate", "guard_tolerance",
-                             "guard_search_radius", "link_timeout"))
+                             "guard_search_radius", "link_timeout", "link_wait"))
         if p["command_copies"] < 1:
             raise ParameterInvalid(f"command_copies must be >= 1, got {p['command_copies']}")
         if p["max_retransmissions"] < 0:
@@ -260,17 +261,33 @@ class LeadNode(Node):
                           targets, what)
         return ""
 
+    def _links_down(self) -> list:
+        """Barrels whose radio link is not up both ways: no authentic status that follows this session (so the
+        barrel has taken our heartbeat, and we hear it), or no barrel reader matched to its command writer yet
+        (DDS discovery over a lossy radio takes seconds, and a command sent before it is lost, retransmissions too)."""
+        return [i for i in self.ids if self.links[i].lost or self.status.get(i) is None
+                or self.status[i].session != self.session or self.cmd_pubs[i].get_subscription_count() < 1]
+
     def _poll_start(self, now: float) -> None:
         if self._starting is None or not self._starting[0].done():
             return
         fut, targets, what = self._starting
-        self._starting = None
+        down = self._links_down()
+        if down and (self._link_wait_since is None or now - self._link_wait_since <= self.p["link_wait"]):
+            if self._link_wait_since is None:
+                self._link_wait_since = now
+                self.get_logger().info(f"{what}: waiting for the radio links of barrels {down}")
+            return
+        self._starting, self._link_wait_since = None, None
         try:
             problem = fut.result()
         except Exception as exc:  # noqa: BLE001 - a check that crashed is a goal that cannot be planned
             problem = f"the goal check failed: {type(exc).__name__}: {exc}"
         old = self.deployment
         self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(targets), self.scenario.world.work_area)
+        if down and not problem:
+            problem = (f"no radio link to barrels {down} after {self.p['link_wait']:g} s (no authentic status in "
+                       "this session, or no reader matched to the barrel's command topic)")
         if problem:
             self.deployment.start(now)
             self.deployment._fail(now, problem)        # checked before any barrel moves
