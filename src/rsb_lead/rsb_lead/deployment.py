@@ -159,7 +159,8 @@ class Deployment:
         self.refused[barrel_id] = (now, detail)
 
     def _refused_since(self, ids, sent: float) -> list:
-        return [f"barrel {i}: {self.refused[i][1]}" for i in ids if self.refused.get(i, (-math.inf,))[0] >= sent]
+        """'barrel i: why' for each barrel of ids that refused a command at or after `sent`."""
+        return [f"barrel {i}: {self.refused[i][1]}" for i in ids if i in self.refused and self.refused[i][0] >= sent]
 
     def _move_end(self, ids, sent: float) -> float | None:
         """When a short move sent at `sent` has ended for every barrel of ids and its scan can be used: nudge_duration
@@ -455,30 +456,30 @@ class Deployment:
             return []
         self.replacements += 1
         self.reason = "re-placing displaced " + ", ".join(self.guard[i].describe(i, g.tolerance) for i in displaced)
-        self._replace = {"ids": displaced, "k": 0, "end": None, "before": None}
+        self._replace = {"ids": displaced, "k": 0, "sent": None, "end": None, "before": None}
         self._enter(REPLACE, now)
         return self._replace_tick(now)
 
     def _replace_tick(self, now: float) -> list:
         """Nudge each displaced barrel straight ahead (its heading is unknown after a strike), then plan again."""
         cfg, r = self.cfg, self._replace
-        if r["end"] is None:
+        if r["sent"] is None:                     # no nudge out: the next barrel's, or plan again
             if r["k"] >= len(r["ids"]):
                 self._corrections, self.final_errors = 0, {}
                 self._enter(PLAN, now)
                 return self._begin_plan()
             i = r["ids"][r["k"]]
-            r["before"], r["sent"], r["end"] = self.tracks[i].fix, now, math.inf
+            r["before"], r["sent"], r["end"] = self.tracks[i].fix, now, None
             return [Command(i, BarrelCommand.MODE_MOVE, (0.0, 0.0, 0.0), (cfg.nudge_distance, 0.0, 0.0),
                             cfg.nudge_duration, True)]
         i, tr = r["ids"][r["k"]], self.tracks[r["ids"][r["k"]]]
-        if r["end"] == math.inf:
-            r["end"] = self._move_end([i], r["sent"]) or math.inf
+        if r["end"] is None:                      # sent, not yet acknowledged
+            r["end"] = self._move_end([i], r["sent"])
             refused = self._refused_since([i], r["sent"])
-            if r["end"] == math.inf and refused:
+            if r["end"] is None and refused:
                 self._fail(now, f"re-placing barrel {i}: its nudge was refused ({refused[0]})")
                 return [self._hold(j) for j in self.ids]
-            if r["end"] == math.inf:
+            if r["end"] is None:
                 if now - r["sent"] > cfg.identify_timeout:
                     self._fail(now, f"re-placing barrel {i}: its nudge was not acknowledged within "
                                     f"{cfg.identify_timeout:g} s")
@@ -499,7 +500,7 @@ class Deployment:
         _heading_from_nudge(tr, moved)
         self.log.append(("info", f"barrel {i} re-identified at ({tr.fix[0]:.2f}, {tr.fix[1]:.2f}), heading "
                                  f"{math.degrees(tr.heading.heading):.0f} deg"))
-        r["k"], r["end"] = r["k"] + 1, None
+        r["k"], r["sent"], r["end"] = r["k"] + 1, None, None
         # its odometry still believes the old place: a HOLD that resets it, so the discrepancy check (which would
         # rightly fire on a barrel moved without a command) does not stop the re-placement the lead has ordered
         hold = self._hold(i)

@@ -87,6 +87,7 @@ class LeadNode(Node):
         self.ids = self.scenario.barrel_ids()
         self.links = {i: Link(i) for i in self.ids}
         self.status = {}                 # latest BarrelStatus per barrel
+        self._odom_stamp = {}            # barrel -> header stamp (ns) of the newest odometry taken
         self.last_cmd = {}
         self.run_enable = True
         self.reenable_until = None       # while set, run_enable is held false to re-arm latched barrels
@@ -426,6 +427,12 @@ class LeadNode(Node):
             self.global_stop(f"barrel {i} reports fault flags 0x{msg.fault_flags:x}")
 
     def _on_odom(self, i: int, msg: Odometry) -> None:
+        # Best effort over a radio with jitter: an older pose can arrive after a newer one. Taken, it would turn
+        # the heading estimate back and forth (a lossy run drove a barrel 0.5 m off its path on such a yaw).
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp <= self._odom_stamp.get(i, -1):
+            return
+        self._odom_stamp[i] = stamp
         q = msg.pose.pose.orientation
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         self.deployment.on_odom(i, (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw))

@@ -8,7 +8,7 @@ taken where neither the radio's delay of the odometry nor the scan's timing matt
 ratio of the summed fix steps to the summed odometry steps is the barrel's scale r (its
 identification nudge gives the first step, so the plan's first period is scaled too), and a MOVE
 waypoint is placed at measured + (waypoint - measured) / r, so that the barrel's short (or long)
-travel ends where the plan wants it (docs/lead.md, "Travel scale").
+travel ends where the plan wants it, stretched by at most MAX_STRETCH (docs/lead.md, "Travel scale").
 """
 from __future__ import annotations
 
@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 MIN_STEP = 0.2            # m of odometry travel for a pair of samples to count (laser noise ~5 mm)
 LIMITS = (0.8, 1.25)      # a pair, or the scale, outside these is not a barrel's scale (a reset odom frame, a mix-up)
+MAX_STRETCH = 1.1         # a waypoint is stretched by at most this: a barrel asked for 1.2 times the plan's speed
+                          # ran saturated at the end of a period, swung its heading and left its path (lossy radio)
 
 
 @dataclass
@@ -53,6 +55,7 @@ class TravelScale:
         return self.laser / self.odom if self.pairs else 1.0
 
     def waypoint(self, measured, waypoint) -> tuple:
-        """(x, y) to command so that a barrel at `measured` that travels `scale` times its odometry ends at `waypoint`."""
-        r = self.scale
-        return (measured[0] + (waypoint[0] - measured[0]) / r, measured[1] + (waypoint[1] - measured[1]) / r)
+        """(x, y) to command so that a barrel at `measured` that travels `scale` times its odometry ends at `waypoint`
+        (stretched by at most MAX_STRETCH: the plan leaves a barrel that little speed to spare)."""
+        k = min(1.0 / self.scale, MAX_STRETCH)
+        return (measured[0] + (waypoint[0] - measured[0]) * k, measured[1] + (waypoint[1] - measured[1]) * k)

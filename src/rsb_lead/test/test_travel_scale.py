@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from rsb_lead.travel_scale import TravelScale
+from rsb_lead.travel_scale import MAX_STRETCH, TravelScale
 
 
 def test_a_creeping_barrel_is_measured_from_its_period_samples_and_its_waypoints_are_stretched():
@@ -18,9 +18,14 @@ def test_a_creeping_barrel_is_measured_from_its_period_samples_and_its_waypoints
         ts.sample(fix + rng.normal(0, 0.005, 2), odom)   # the laser's ~5 mm
     assert ts.pairs == 3 and ts.scale == pytest.approx(r, abs=0.01)
     measured, want = (2.0, 1.0, 0.0), (3.0, 1.0)
-    x, y = ts.waypoint(measured, want)
-    assert (x, y) == pytest.approx((2.0 + 1.0 / ts.scale, 1.0))
-    assert 2.0 + ts.scale * (x - 2.0) == pytest.approx(3.0)     # where the barrel really ends
+    assert ts.waypoint(measured, want) == pytest.approx((2.0 + MAX_STRETCH, 1.0))   # 1/0.835 = 1.2: capped
+    slight = TravelScale()
+    assert slight.step(0.95, 1.0)
+    x, y = slight.waypoint(measured, want)
+    assert (x, y) == pytest.approx((2.0 + 1.0 / 0.95, 1.0))
+    assert 2.0 + slight.scale * (x - 2.0) == pytest.approx(3.0)     # where the barrel really ends
+    long = TravelScale()
+    assert long.step(1.1, 1.0) and long.waypoint(measured, want) == pytest.approx((2.0 + 1 / 1.1, 1.0))
 
 
 def test_short_and_implausible_steps_do_not_count():
