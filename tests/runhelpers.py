@@ -97,7 +97,8 @@ class Operator:
 
     def __init__(self, domain_id: int, barrels: int, proc=None, logs: Path | None = None):
         """proc, logs: the `rsb run` being watched and its log folder; a wait then ends at once if the run exits,
-        with its output, and a wait that times out prints the tail of every node's log (shown on failure)."""
+        with its output, and a long wait (30 s or more) that times out prints every node's log tail to stderr (shown on
+        failure)."""
         import rclpy
         from rclpy.action import ActionClient
         from rclpy.executors import SingleThreadedExecutor
@@ -130,7 +131,8 @@ class Operator:
                 raise AssertionError(f"the run exited with code {self.proc.returncode} while the test waited:\n"
                                      f"{out[-2000:]}\n{err[-3000:]}\n{log_tails(self.logs)}")
             if time.monotonic() > end:
-                print(f"Operator: no event within {timeout:.0f} s\n{log_tails(self.logs)}")
+                if self.logs is not None and timeout >= 30.0:       # a long wait: the graph is stuck, say where
+                    print(f"Operator: no event within {timeout:.0f} s\n{log_tails(self.logs)}", file=sys.stderr)
                 return False
             self.ex.spin_once(timeout_sec=0.05)
         return True

@@ -109,7 +109,13 @@ class BarrelPorts:
 
     # -- inputs -------------------------------------------------------------------------------
     def on_heartbeat(self, msg: Heartbeat) -> None:
-        self.guard.deliver_heartbeat(self.ctl, self._now(), msg)
+        now = self._now()
+        if now == 0.0:
+            # On sim time before this node's first /clock (a barrel started, or restarted, into a running graph):
+            # a heartbeat taken now would be timed at 0, and the first control cycle on the real time would trip
+            # the watchdog for good. Not taken; the next one comes 20 ms later.
+            return
+        self.guard.deliver_heartbeat(self.ctl, now, msg)
 
     def _on_wheels(self, msg: WheelState) -> None:
         if msg.barrel_id == self.barrel_id:
