@@ -305,19 +305,21 @@ class Supervisor:
         client = self.node.create_client(Trigger, service)
         if not client.wait_for_service(timeout_sec=30.0):
             raise RunError(f"{service} not available")
-        for attempt in range(1, ANSWER_TRIES + 1):
-            fut = client.call_async(Trigger.Request())
-            asked = time.monotonic()
-            while not fut.done() and time.monotonic() - asked < ANSWER_TIMEOUT:
-                self.executor.spin_once(timeout_sec=0.1)
-                self.check_children()
-            if fut.done():
-                self.node.destroy_client(client)
-                return fut.result()
-            client.remove_pending_request(fut)
-            self.log(f"[rsb run] no answer from {service} within {ANSWER_TIMEOUT:g} s (attempt {attempt} of "
-                     f"{ANSWER_TRIES}: a response lost to discovery); asking again")
-        raise RunError(f"no answer from {service} after {ANSWER_TRIES} requests of {ANSWER_TIMEOUT:g} s each")
+        try:
+            for attempt in range(1, ANSWER_TRIES + 1):
+                fut = client.call_async(Trigger.Request())
+                asked = time.monotonic()
+                while not fut.done() and time.monotonic() - asked < ANSWER_TIMEOUT:
+                    self.executor.spin_once(timeout_sec=0.1)
+                    self.check_children()
+                if fut.done():
+                    return fut.result()
+                client.remove_pending_request(fut)
+                self.log(f"[rsb run] no answer from {service} within {ANSWER_TIMEOUT:g} s (attempt {attempt} of "
+                         f"{ANSWER_TRIES}: a response lost to discovery); asking again")
+            raise RunError(f"no answer from {service} after {ANSWER_TRIES} requests of {ANSWER_TIMEOUT:g} s each")
+        finally:
+            self.node.destroy_client(client)
 
     def wait_ready(self) -> None:
         """Every node in the ROS graph, then every recorder subscription matched (a graph check, not a sleep)."""

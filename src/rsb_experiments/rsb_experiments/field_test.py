@@ -38,7 +38,7 @@ class FieldResult:
     makespan_s: float | None
     lower_bound_s: float | None
     completion_time_s: float | None
-    lead_deviation_m: float = 0.0  # the lead's own figure: fix to the planned position at that time (deviation_limit)
+    lead_deviation_m: float        # the lead's own figure: fix to the planned position at that time (deviation_limit)
 
 
 def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: OdometryErrors = OdometryErrors(),

@@ -36,6 +36,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rsb_common import time_law, topics
+from rsb_common.geometry import yaw_from_quaternion
 from rsb_common.integrity import RadioKeyError, load_key, seal_command, seal_heartbeat, status_authentic
 from rsb_common.ros_adapter import (
     ParameterInvalid,
@@ -55,7 +56,7 @@ from . import formation_guard as fg
 from .command_link import Link
 from .coordination_space import MODES
 from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
-from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, plan_bytes, state_message
+from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, state_message
 from .localization import DetectorParams, Localizer
 from .planner import choose_targets, config_for, plan_scenario, with_targets
 
@@ -87,7 +88,7 @@ class LeadNode(Node):
         self.ids = self.scenario.barrel_ids()
         self.links = {i: Link(i) for i in self.ids}
         self.status = {}                 # latest BarrelStatus per barrel
-        self._odom_stamp = {}            # barrel -> header stamp (ns) of the newest odometry taken
+        self._odom_stamp = {}            # barrel -> header stamp (s) of the newest odometry taken
         self.last_cmd = {}
         self.run_enable = True
         self.reenable_until = None       # while set, run_enable is held false to re-arm latched barrels
@@ -429,12 +430,12 @@ class LeadNode(Node):
     def _on_odom(self, i: int, msg: Odometry) -> None:
         # Best effort over a radio with jitter: an older pose can arrive after a newer one. Taken, it would turn
         # the heading estimate back and forth (a lossy run drove a barrel 0.5 m off its path on such a yaw).
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if stamp <= self._odom_stamp.get(i, -1):
+        stamp = from_time(msg.header.stamp)
+        if stamp <= self._odom_stamp.get(i, -math.inf):
             return
         self._odom_stamp[i] = stamp
         q = msg.pose.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         self.deployment.on_odom(i, (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw))
 
     def _on_scan(self, msg: LaserScan) -> None:
