@@ -81,6 +81,39 @@ def bag_messages(bag, topic_prefix=""):
             yield conn.topic, stamp, reader.deserialize(raw, conn.msgtype)
 
 
+def _sim_stamp(msg) -> float | None:
+    """A message's sim-time stamp: Clock's clock, a header's stamp, a MarkerArray's first marker's; else None."""
+    stamp = getattr(msg, "clock", None) or getattr(getattr(msg, "header", None), "stamp", None)
+    if stamp is None and getattr(msg, "markers", None):
+        stamp = msg.markers[0].header.stamp
+    return None if stamp is None else stamp.sec + stamp.nanosec * 1e-9
+
+
+def sim_stamps(bag) -> dict:
+    """(topic, publisher) -> sim-time stamps of its messages; a message without a stamp of its own (an empty
+    MarkerArray) gets the sim time of its receipt: the last /clock the recorder had received (10-ms steps)."""
+    import bisect
+
+    from rsb_common import topics
+    clock_recv, clock_t, stamps, unstamped = [], [], {}, []
+    for topic, recv, msg in bag_messages(bag):
+        source = msg.status[0].hardware_id if topic == topics.DIAGNOSTICS else ""    # lead and sim each 1 Hz
+        t = _sim_stamp(msg)
+        if topic == topics.CLOCK:
+            clock_recv.append(recv)
+            clock_t.append(t)
+        if t is None:
+            unstamped.append(((topic, source), recv))
+        else:
+            stamps.setdefault((topic, source), []).append(t)
+    order = sorted(range(len(clock_recv)), key=clock_recv.__getitem__)
+    clock_recv, clock_t = [clock_recv[k] for k in order], [clock_t[k] for k in order]
+    for key, recv in unstamped:
+        k = bisect.bisect_right(clock_recv, recv) - 1
+        stamps.setdefault(key, []).append(clock_t[k] if k >= 0 else 0.0)
+    return stamps
+
+
 def log_tails(logs: Path | None, lines: int = 15) -> str:
     """The last lines of every node's log in a run's log folder (for a failure's message)."""
     if logs is None or not Path(logs).is_dir():

@@ -45,3 +45,34 @@ def test_barrel_struck_off_its_path_stops_the_team():
                         r.reason), r.reason
     assert r.time_s - hit["t"] <= 2.0 + 0.5, (r.time_s, hit["t"])
     assert r.collisions == 0 and not math.isnan(r.min_separation_m)
+
+
+def test_the_limiting_barrel_is_the_nudged_one_the_last_to_arrive_or_the_one_that_lags():
+    """LeadState.limiting_barrel: while identifying, the barrel being nudged (the one that truly moves); from the
+    plan on, the barrel whose path ends last; a barrel pushed 0.35 m off its path (inside the 0.5 m stop gate) is
+    named by its deviation at the next scan."""
+    sc = load_scenario(SCENARIO)
+    plant, errors = configured_plant(seed=sc.seed)
+    seen = {"identify": set(), "last": None, "lag": []}
+    hit = {"t": None, "k": sc.barrel_ids().index(2)}
+
+    def watch(h, dep):
+        i, why = dep.limiting(h.t)
+        if dep.phase == "identify" and i:
+            seen["identify"].add(i)
+        if dep.phase == "execute":
+            ends = {b: bp.completion_periods * bp.period for b, bp in dep.plan.plan.barrels.items()}
+            if hit["t"] is None and why.startswith("sets the makespan"):
+                seen["last"] = (i, max(ends, key=ends.get))
+            if hit["t"] is None and h.t - dep.t0 > 6.0:
+                k = hit["k"]
+                h.plant.displace(k, (h.plant.pose[k, 0], h.plant.pose[k, 1] + 0.35, h.plant.pose[k, 2]))
+                hit["t"] = h.t
+            elif hit["t"] is not None and h.t - hit["t"] < 0.3:
+                seen["lag"].append((i, why))
+
+    r = run_field_test(sc, plant, errors, configured_controller(), trace=watch)
+    assert seen["identify"] == set(sc.barrel_ids()), seen["identify"]
+    assert seen["last"] is not None and seen["last"][0] == seen["last"][1], seen["last"]
+    assert any(i == 2 and why.startswith("largest deviation") for i, why in seen["lag"]), seen["lag"]
+    assert r.collisions == 0

@@ -18,7 +18,7 @@ from rsbtools.bag import summarize
 from rsbtools.netcheck import bound_sockets, interface_counters
 
 from conftest import REPO, RSB, pids_alive, rsb
-from runhelpers import SCENARIO, bag_messages, start_run, wait_for_json
+from runhelpers import SCENARIO, bag_messages, sim_stamps, start_run, wait_for_json
 
 BARRELS = 3
 DURATION = 4.0
@@ -66,40 +66,9 @@ def test_run_succeeds_and_prints_summary(recorded):
     assert "deployment not completed: identify" in recorded["err"], recorded["err"][-3000:]
     out = recorded["out"]
     assert f"sim time:  {DURATION:.2f} s" in out or "sim time:  4.0" in out, out
-    assert f"topics:    {11 + 7 * BARRELS}" in out
+    assert f"topics:    {12 + 7 * BARRELS}" in out
     for name in ("sim_node", "lead_node", "rsb_recorder", "barrel_1", f"barrel_{BARRELS}"):
         assert f"{name}: SIGINT" in out or f"{name}: exited" in out
-
-
-def _sim_stamp(msg) -> float | None:
-    """A message's sim-time stamp: Clock's clock, a header's stamp, a MarkerArray's first marker's; else None."""
-    stamp = getattr(msg, "clock", None) or getattr(getattr(msg, "header", None), "stamp", None)
-    if stamp is None and getattr(msg, "markers", None):
-        stamp = msg.markers[0].header.stamp
-    return None if stamp is None else stamp.sec + stamp.nanosec * 1e-9
-
-
-def _sim_stamps(bag) -> dict:
-    """(topic, publisher) -> sim-time stamps of its messages; a message without a stamp of its own (an empty
-    MarkerArray) gets the sim time of its receipt: the last /clock the recorder had received (10-ms steps)."""
-    import bisect
-    clock_recv, clock_t, stamps, unstamped = [], [], {}, []
-    for topic, recv, msg in bag_messages(bag):
-        source = msg.status[0].hardware_id if topic == topics.DIAGNOSTICS else ""    # lead and sim each 1 Hz
-        t = _sim_stamp(msg)
-        if topic == topics.CLOCK:
-            clock_recv.append(recv)
-            clock_t.append(t)
-        if t is None:
-            unstamped.append(((topic, source), recv))
-        else:
-            stamps.setdefault((topic, source), []).append(t)
-    order = sorted(range(len(clock_recv)), key=clock_recv.__getitem__)
-    clock_recv, clock_t = [clock_recv[k] for k in order], [clock_t[k] for k in order]
-    for key, recv in unstamped:
-        k = bisect.bisect_right(clock_recv, recv) - 1
-        stamps.setdefault(key, []).append(clock_t[k] if k >= 0 else 0.0)
-    return stamps
 
 
 def test_every_topic_recorded_at_its_rate(recorded):
@@ -112,7 +81,7 @@ def test_every_topic_recorded_at_its_rate(recorded):
     table = {t.name: t for t in topics.topic_table(range(1, BARRELS + 1))}
     got = {t.name: t for t in s["topics"]}
     assert set(got) == set(table)
-    stamps = _sim_stamps(recorded["bag"])
+    stamps = sim_stamps(recorded["bag"])
     for name, spec in table.items():
         t = got[name]
         assert t.type == spec.type, name

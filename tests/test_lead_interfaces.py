@@ -192,3 +192,36 @@ def test_operator_display_and_result_lines():
     assert format_result(r, phase_name).splitlines() == [
         "result:          stopped (the operator cancelled the goal)", "duration:        50.0 s (makespan 35 s)",
         "max deviation:   5.0 cm", "max final error: -", "  barrel 1: final error -", "  barrel 2: final error -"]
+
+
+def test_the_scene_shows_the_work_area_the_road_and_the_lasers_field_of_view():
+    """/lead/scene of scenarios/default.yaml: the work area closed, the right lane's edge lines at y = -2.1 and 5.1 and
+    the lane line at 1.5 (lane width 3.6, 2 lanes), the curb at -5.5, and a 180-degree fan of 32 m around the laser."""
+    from rsb_common.geometry import wrap_angle
+    from rsb_lead.lead_interfaces import scene_markers
+    sc = load_scenario(REPO / "scenarios" / "default.yaml")
+    arr = scene_markers(sc)
+    by_ns = {}
+    for m in arr.markers:
+        by_ns.setdefault(m.ns, []).append(m)
+    area = [(p.x, p.y) for p in by_ns["work_area"][0].points]
+    assert area[0] == area[-1] and set(area) == {tuple(map(float, p)) for p in sc.world.work_area}
+    assert sorted(m.points[0].y for m in by_ns["road_edge"]) == pytest.approx([-2.1, 5.1])
+    assert [m.points[0].y for m in by_ns["road_lane"]] == pytest.approx([1.5])
+    assert {p.y for p in by_ns["road_curb"][0].points} == {-5.5}
+    fan = np.array([(p.x, p.y) for p in by_ns["laser_fov"][0].points])
+    x, y, yaw = sc.laser.pose
+    r = np.hypot(fan[1:-1, 0] - x, fan[1:-1, 1] - y)
+    assert r == pytest.approx(sc.laser.max_range)
+    bearings = wrap_angle(np.arctan2(fan[1:-1, 1] - y, fan[1:-1, 0] - x) - yaw)
+    assert bearings.min() == pytest.approx(-math.pi / 2) and bearings.max() == pytest.approx(math.pi / 2)
+    assert (by_ns["laser"][0].pose.position.x, by_ns["laser"][0].pose.position.y) == (x, y)
+    raw = serialize_message(arr)                # the whole array round-trips through CDR (colours are float32)
+    assert serialize_message(deserialize_message(raw, type(arr))) == raw
+
+
+def test_the_state_names_the_limiting_barrel():
+    sc = load_scenario(REPO / "scenarios" / "default.yaml")
+    dep = Deployment(sc.barrel_ids())
+    msg = state_message(dep, 0.0, True, {})
+    assert (msg.limiting_barrel, msg.limiting_reason) == (0, "")

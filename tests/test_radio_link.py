@@ -85,6 +85,17 @@ def test_the_heartbeat_rate_in_lead_yaml_meets_the_false_trip_budget():
     assert false_trips_per_hour(lead["heartbeat_rate"], timeout, **ISSUE_LINK, hours=200) < 0.1
 
 
+def test_the_status_rate_and_link_timeout_meet_the_false_alarm_budget():
+    """The lead reads statuses best effort; at the issue's link the old 2 Hz with a 3-s timeout would report a lost
+    link 8 times a barrel-hour; barrel.yaml's status_rate with lead.yaml's link_timeout stays under 0.002 (a
+    100-barrel team: under one false alarm in 5 h), while a cut link is still found within two periods."""
+    lead = yaml.safe_load((REPO / "src" / "rsb_lead" / "config" / "lead.yaml").read_text())["lead_node"]["ros__parameters"]
+    barrel = yaml.safe_load((REPO / "src" / "rsb_barrel" / "config" / "barrel.yaml").read_text())["/**"]["ros__parameters"]
+    assert false_trips_per_hour(2.0, 3.0, **ISSUE_LINK, hours=200) > 5
+    assert false_trips_per_hour(barrel["status_rate"], lead["link_timeout"], **ISSUE_LINK, hours=2000) < 0.002
+    assert lead["link_timeout"] < 2 * lead["command_period"]
+
+
 def test_a_silent_link_is_lost_once_and_comes_back():
     link = CommandLink(3)
     assert not link.newly_lost(100.0, 3.0)               # never heard: not judged

@@ -1,4 +1,4 @@
-"""`rsb analyze BAG --json OUT --report DIR`: the field test's figures from a recorded run alone (thesis 6.3, Fig. 6-6).
+"""`rsb analyze BAG --json OUT --report DIR`: the field test's figures from a recorded run alone (thesis 6.3, Fig. 6-6 drawn on the road), and a one-page HTML report.
 
 Reads the bag with rosbags: the true poses (/sim/ground_truth), the lead's plan (/lead/plan,
 rsb_msgs/Plan stamped with its start time t0 in sim time), its state (/lead/state, rsb_msgs/LeadState)
@@ -72,7 +72,8 @@ def analyze(bag: Path, scenario_path: Path | None = None) -> dict:
                          None if done_t is None else done_t - t0, plan["lower_bound_s"])
     figs.update({"phase": final_state.get("phase"), "reason": final_state.get("reason", ""), "t0_s": t0,
                  "makespan_s": plan["makespan_s"], "thesis": THESIS})
-    return {"figures": figs, "run": run, "plan": plan, "ids": ids, "times": times, "truth": truth}
+    return {"figures": figs, "run": run, "plan": plan, "ids": ids, "times": times, "truth": truth,
+            "scenario": scenario, "bag": Path(bag)}
 
 
 def _final_state(states: list) -> dict:
@@ -87,50 +88,184 @@ def _final_state(states: list) -> dict:
     return last
 
 
-def figure_6_6(result: dict, out: Path) -> Path:
+MARGIN_M = 1.0           # around the work area in the field-test figure
+ROAD_LABELS = ("laser field of view", "work area", "road edge line", "lane line", "curb", "laser")
+
+
+def road_layer(ax, scenario) -> None:
+    """The scenario's laser field of view, work area, road lines, curbs and laser beneath the paths (lowest first)."""
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Polygon
+
+    from rsb_common.road import laser_fan, road_lines
+
+    fan = laser_fan(scenario.laser.pose, scenario.laser.max_range)
+    ax.add_patch(Polygon(fan, closed=True, fc=to_rgba("gold", 0.15), ec=to_rgba("goldenrod", 0.5), lw=0.8,
+                         zorder=0, label="laser field of view"))
+    ax.add_patch(Polygon(np.asarray(scenario.world.work_area, float), closed=True, fc=to_rgba("tab:green", 0.08),
+                         ec=to_rgba("tab:green", 0.8), lw=1.2, zorder=0.5, label="work area"))
+    styles = {"edge": dict(color="0.55", ls="-", lw=1.0, label="road edge line"),
+              "lane": dict(color="0.55", ls=(0, (6, 4)), lw=1.0, label="lane line"),
+              "curb": dict(color="0.15", ls="-", lw=2.5, label="curb")}
+    drawn = set()
+    for line in road_lines(scenario):
+        style = dict(styles[line.kind])
+        if line.kind in drawn:
+            style.pop("label")
+        drawn.add(line.kind)
+        xy = np.asarray(line.points, float)
+        ax.plot(xy[:, 0], xy[:, 1], zorder=1, **style)
+    x, y, yaw = scenario.laser.pose
+    ax.plot(x, y, marker=(3, 0, math.degrees(yaw) - 90.0), color="black", ms=10, ls="none", zorder=4, label="laser")
+
+
+def view_limits(scenario, points: np.ndarray, margin: float = MARGIN_M) -> tuple:
+    """((x0, x1), (y0, y1)): the work area and every drawn point, plus margin (m)."""
+    xy = np.vstack([np.asarray(scenario.world.work_area, float), points.reshape(-1, 2)])
+    lo, hi = xy.min(axis=0) - margin, xy.max(axis=0) + margin
+    return (lo[0], hi[0]), (lo[1], hi[1])
+
+
+def _path_key(ax) -> None:
+    """Legend entries of the path styles (colour per barrel)."""
+    ax.plot([], [], "--", color="0.3", lw=1, label="desired path")
+    ax.plot([], [], "-", color="0.3", lw=1.5, label="actual path (ground truth)")
+    ax.plot([], [], "o", color="0.3", ms=4, label="laser fix at a waypoint")
+    ax.plot([], [], "x", color="0.3", ms=8, label="target")
+
+
+def _figure_size(xlim, ylim, width: float = 12.0) -> tuple[float, float]:
+    """(width, height) in inches for an equal-aspect plot of the limits with title, labels and legend rows below."""
+    aspect = (ylim[1] - ylim[0]) / max(xlim[1] - xlim[0], 1e-9)
+    return width, float(np.clip((width - 1.0) * aspect + 1.9, 4.0, 10.0))
+
+
+def _draw_paths(ax, result: dict) -> np.ndarray:
+    """The barrels' desired and actual paths, fixes and targets; returns every drawn point (m)."""
+    plan, truth = result["plan"], result["truth"]
+    drawn = [truth.reshape(-1, 2)]
+    for k, i in enumerate(plan["ids"]):
+        c = f"C{k % 10}"
+        traj = plan["trajectory"][i]
+        ax.plot(traj[:, 1], traj[:, 2], "--", color=c, lw=1, zorder=2)
+        ax.plot(truth[:, k, 0], truth[:, k, 1], "-", color=c, lw=1.5, zorder=3, label=f"barrel {i}")
+        fixes = result["run"]["fixes"].get(i, {})
+        if fixes:
+            f = np.array(list(fixes.values()))
+            ax.plot(f[:, 1], f[:, 2], "o", color=c, ms=4, zorder=3)
+        ax.plot(*plan["targets"][i], "x", color=c, ms=8, zorder=3)
+        drawn += [traj[:, 1:3], np.asarray(plan["targets"][i], float).reshape(1, 2)]
+    return np.vstack(drawn)
+
+
+def field_test_axes(result: dict):
+    """Fig. 6-6 as (fig, ax): the road beneath the desired and actual paths, fixes and targets."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plan, truth = result["plan"], result["truth"]
-    fig, ax = plt.subplots(figsize=(9, 5))
-    for k, i in enumerate(plan["ids"]):
-        c = f"C{k % 10}"
-        traj = plan["trajectory"][i]
-        ax.plot(traj[:, 1], traj[:, 2], "--", color=c, lw=1)
-        ax.plot(truth[:, k, 0], truth[:, k, 1], "-", color=c, lw=1.5, label=f"barrel {i}")
-        fixes = result["run"]["fixes"].get(i, {})
-        if fixes:
-            f = np.array(list(fixes.values()))
-            ax.plot(f[:, 1], f[:, 2], "o", color=c, ms=4)
-        ax.plot(*plan["targets"][i], "x", color=c, ms=8)
+    scenario = result.get("scenario")
+    fig, ax = plt.subplots(layout="constrained")
+    if scenario is not None:
+        road_layer(ax, scenario)
+    _path_key(ax)
+    points = _draw_paths(ax, result)
+    if scenario is not None:
+        xlim, ylim = view_limits(scenario, points)
+    else:
+        lo, hi = points.min(axis=0) - MARGIN_M, points.max(axis=0) + MARGIN_M
+        xlim, ylim = (lo[0], hi[0]), (lo[1], hi[1])
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    fig.set_size_inches(*_figure_size(xlim, ylim))
     ax.set_aspect("equal")
     ax.set_xlabel("x along the road (m)")
-    ax.set_ylabel("y (m)")
+    ax.set_ylabel("y across the road (m)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    handles, labels = ax.get_legend_handles_labels()
+    order = sorted(range(len(labels)), key=lambda n: labels[n] in ROAD_LABELS)      # the paths' entries first
+    ax.legend([handles[n] for n in order], [labels[n] for n in order], fontsize=8, ncol=6, loc="upper center",
+              bbox_to_anchor=(0.5, -0.14))
     f = result["figures"]
-    ax.set_title(f"Desired (dashed) and actual (solid) paths, fixes at waypoints (o), targets (x), cf. Fig. 6-6\n"
-                 f"max deviation {f['max_deviation_m'] * 100:.1f} cm (thesis 23), max final error "
-                 f"{f['max_final_error_m'] * 100:.1f} cm (thesis 11)")
+    ax.set_title(f"Desired and actual paths on the road, cf. thesis Fig. 6-6: max deviation "
+                 f"{f['max_deviation_m'] * 100:.1f} cm (thesis 23), max final error "
+                 f"{f['max_final_error_m'] * 100:.1f} cm (thesis 11)", fontsize=10)
+    return fig, ax
+
+
+def figure_6_6(result: dict, out: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig, _ = field_test_axes(result)
     path = out / "field_test_paths.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)
     return path
 
 
+def _num(v) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _cm(v) -> float:
+    return _num(v) * 100
+
+
+# (label, key, unit, scale, format, thesis key): the field test's figures, in the order they are shown
+FIGURES = (("max deviation from the path", "max_deviation_m", "cm", _cm, ".1f", "max_deviation_m"),
+           ("max final error", "max_final_error_m", "cm", _cm, ".1f", "max_final_error_m"),
+           ("min separation", "min_separation_m", "m", _num, ".2f", None),
+           ("collisions", "collisions", "", int, "d", None),
+           ("work-area violations", "work_area_violations", "", int, "d", None),
+           ("completion time", "completion_time_s", "s", _num, ".1f", None),
+           ("lower bound", "lower_bound_s", "s", _num, ".1f", None))
+
+
+def figure_rows(f: dict) -> list[tuple[str, str, str, str]]:
+    """(name, value, unit, thesis baseline or '-') of each field-test figure, formatted."""
+    rows = []
+    for label, key, unit, scale, fmt, thesis in FIGURES:
+        base = format(scale(f["thesis"][thesis]), ".0f") if thesis else "-"
+        rows.append((label, format(scale(f[key]), fmt), unit, base))
+    return rows
+
+
 def format_figures(f: dict) -> str:
-    th = f["thesis"]
-    rows = [f"{'figure':<34}{'ours':>10}{'thesis':>10}",
-            f"{'max deviation from the path (cm)':<34}{f['max_deviation_m'] * 100:>10.1f}{th['max_deviation_m'] * 100:>10.0f}",
-            f"{'max final error (cm)':<34}{f['max_final_error_m'] * 100:>10.1f}{th['max_final_error_m'] * 100:>10.0f}",
-            f"{'min separation (m)':<34}{f['min_separation_m']:>10.2f}{'-':>10}",
-            f"{'collisions':<34}{f['collisions']:>10d}{'-':>10}",
-            f"{'work-area violations':<34}{f['work_area_violations']:>10d}{'-':>10}",
-            f"{'completion time (s)':<34}{(f['completion_time_s'] or math.nan):>10.1f}{'-':>10}",
-            f"{'lower bound (s)':<34}{f['lower_bound_s']:>10.1f}{'-':>10}"]
+    rows = [f"{'figure':<34}{'ours':>10}{'thesis':>10}"]
+    for name, value, unit, base in figure_rows(f):
+        rows.append(f"{name + (f' ({unit})' if unit else ''):<34}{value:>10}{base:>10}")
     return "\n".join(rows)
+
+
+def barrel_rows(f: dict) -> list[tuple[str, str, str]]:
+    """(barrel id, max deviation from its path cm, final error cm) per barrel."""
+    ids = sorted(set(f["deviation_m"]) | set(f["final_error_m"]))
+    return [(str(i), format(_cm(f["deviation_m"].get(i)), ".1f"), format(_cm(f["final_error_m"].get(i)), ".1f"))
+            for i in ids]
+
+
+def run_name(bag: Path) -> str:
+    """The run's folder name: the bag's, or its parent's for a bag named 'bag' (rsb demo's runs/demo-STAMP/bag)."""
+    bag = Path(bag).resolve()
+    return bag.parent.name if bag.name == "bag" else bag.name
+
+
+def write_report(res: dict, out: Path) -> Path:
+    """The figure (PNG) and a one-page HTML index of the run: figures table, per-barrel table, the images."""
+    from .report import write_index
+
+    out.mkdir(parents=True, exist_ok=True)
+    png = figure_6_6(res, out)
+    f = res["figures"]
+    scenario = res.get("scenario")
+    name = run_name(res["bag"])
+    notes = [f"bag: {res['bag']}", f"scenario: {scenario.name if scenario else 'unknown (no --scenario)'}",
+             f"deployment: {f['phase']}" + (f" ({f['reason']})" if f["reason"] else "")
+             + f", planned makespan {f['makespan_s']:.1f} s"]
+    tables = [("Field-test figures (thesis 6.3)", ("figure", "value", "unit", "thesis"), figure_rows(f)),
+              ("Per barrel", ("barrel", "max deviation from the path (cm)", "final error (cm)"), barrel_rows(f))]
+    figures = [(png.name, "Fig. 6-6: desired and actual paths on the road, the work area and the laser's view")]
+    return write_index(out / "index.html", f"Field test report: {name}", notes, tables, figures)
 
 
 def main_analyze(args) -> int:
@@ -149,10 +284,10 @@ def main_analyze(args) -> int:
     doc["final_error_m"] = {str(k): v for k, v in doc["final_error_m"].items()}
     if args.report:
         out = Path(args.report)
-        out.mkdir(parents=True, exist_ok=True)
-        png = figure_6_6(res, out)
+        index = write_report(res, out)
         (out / "analysis.json").write_text(json.dumps(doc, indent=1))
-        print(f"figure: {png}")
+        print(f"figure: {out / 'field_test_paths.png'}")
+        print(f"report: {index}")
     if args.json:
         Path(args.json).write_text(json.dumps(doc, indent=1))
         print(f"JSON written to {args.json}")

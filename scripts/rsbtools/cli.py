@@ -30,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int, default=None, help="seed of the shoulder placement (default: the scenario's)")
     d.add_argument("--as-placed", action="store_true", help="keep the scenario's own barrel poses")
     d.add_argument("--duration", type=float, default=None, help="sim seconds at most (default: the scenario's)")
+    d.add_argument("--live", action="store_true",
+                   help="serve it on a Foxglove WebSocket at ws://127.0.0.1:PORT while it runs (docs/live-view.md)")
+    d.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765; 0: any free one)")
 
     cp = sub.add_parser("campaign", help="the field test in process over N seeded shoulder placements")
     cp.add_argument("--runs", type=int, default=50)
@@ -64,6 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--stay", action="store_true",
                    help="run on to --duration after the deployment ends (for operator commands: rsb lead ...); "
                         "without a duration, until Ctrl-C")
+    r.add_argument("--live", action="store_true",
+                   help="serve it on a Foxglove WebSocket at ws://127.0.0.1:PORT while it runs (docs/live-view.md)")
+    r.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765; 0: any free one)")
 
     p = sub.add_parser("play", help="republish a bag with its original timing")
     p.add_argument("bag")
@@ -74,6 +80,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wait-for", action="append", default=[], metavar="TOPIC",
                    help="before playing, wait until TOPIC has a matched subscriber (repeatable)")
     p.add_argument("--log-dir", default=None)
+    p.add_argument("--live", action="store_true",
+                   help="serve it on a Foxglove WebSocket at ws://127.0.0.1:PORT while it runs (docs/live-view.md)")
+    p.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765; 0: any free one)")
+    p.add_argument("--scenario", default=None, help="--live: the run's scenario (default: the one the run recorded)")
 
     pl = sub.add_parser("plan", help="plan a scenario's goal (chapter 3): targets, paths, velocities, validation")
     pl.add_argument("scenario", help="scenario YAML file")
@@ -125,7 +135,7 @@ def _parser() -> argparse.ArgumentParser:
     an = sub.add_parser("analyze", help="the field test's figures from a bag (thesis 6.3), with the Fig. 6-6 plot")
     an.add_argument("bag")
     an.add_argument("--json", default=None, help="write the figures to this JSON file")
-    an.add_argument("--report", default=None, help="folder for the figure (PNG) and analysis.json")
+    an.add_argument("--report", default=None, help="folder for the figure (PNG), an HTML index.html and analysis.json")
     an.add_argument("--scenario", default=None, help="scenario YAML (default: the one the run recorded)")
 
     i = sub.add_parser("info", help="print a bag's topics, types, counts and duration")

@@ -45,15 +45,16 @@ def main_demo(args) -> int:
           f"(seed {seed}) -> {scenario}")
     bag = folder / "bag"
     run_args = argparse.Namespace(scenario=str(scenario), bag=str(bag), barrels=None, duration=args.duration,
-                                  storage="mcap", rtf=1.0, domain_id=None, quiet=False, idle=False)
+                                  storage="mcap", rtf=1.0, domain_id=None, quiet=False, idle=False,
+                                  live=getattr(args, "live", False), port=getattr(args, "port", 8765))
     code = runner.main_run(run_args)
     if (bag / "metadata.yaml").exists():
         try:
             res = analysis.analyze(bag, scenario)
-            png = analysis.figure_6_6(res, folder)
+            index = analysis.write_report(res, folder)
             print("\nfield test against the thesis (6.3):")
             print(analysis.format_figures(res["figures"]))
-            print(f"figure: {png}")
+            print(f"figure: {folder / 'field_test_paths.png'}\nreport: {index}")
             (folder / "analysis.json").write_text(json.dumps({k: v for k, v in res["figures"].items()
                                                               if k not in ("deviation_m", "final_error_m", "thesis")},
                                                              indent=1))

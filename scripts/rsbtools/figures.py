@@ -56,7 +56,8 @@ def _ellipses(ax, err_cm: np.ndarray, color) -> None:
     angle = math.degrees(math.atan2(evecs[1, 1], evecs[0, 1]))
     for k in (1, 2, 3):
         ax.add_patch(Ellipse(mu, 2 * k * math.sqrt(evals[1]), 2 * k * math.sqrt(max(evals[0], 0.0)), angle=angle,
-                             fill=False, color=color, alpha=0.8 - 0.2 * k))
+                             fill=False, color=color, alpha=0.8 - 0.2 * k,
+                             label="bivariate normal fit: 1, 2, 3 sigma" if k == 1 else None))
 
 
 def repeat(scheme: str, errors: dict, figures: dict, out: Path) -> list[Path]:
@@ -66,7 +67,7 @@ def repeat(scheme: str, errors: dict, figures: dict, out: Path) -> list[Path]:
     ax.scatter(ext[:, 0], ext[:, 1], s=10, label="external (true final position)")
     ax.scatter(onb[:, 0], onb[:, 1], s=10, marker="x", label="on-board (dead reckoning)")
     _ellipses(ax, ext, "C0")
-    ax.plot(0, 0, "k+", markersize=14)
+    ax.plot(0, 0, "k+", markersize=14, label="target (zero error)")
     heading = math.radians(figures["final_heading_deg"])
     r = np.abs(ext).max() * 1.1
     ax.plot([-r * math.cos(heading), r * math.cos(heading)], [-r * math.sin(heading), r * math.sin(heading)], "k:",

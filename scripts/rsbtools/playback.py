@@ -62,6 +62,45 @@ def play(bag: Path, rate: float = 1.0, topics_filter=None, log=print, context=No
     return counts
 
 
+def view_topic(bag: Path) -> str:
+    """The topic whose match tells that the live view has subscribed: the clock, else the bag's first topic."""
+    with open_reader(bag) as reader:
+        names = sorted({c.topic for c in reader.connections})
+    return "/clock" if "/clock" in names else names[0]
+
+
+def start_live_view(bag: Path, scenario: str | None, port: int, env: dict, log_dir: Path, timeout: float = 30.0):
+    """The live view bridge (rsbtools.live) serving the bag's topics; returns its Child once it listens."""
+    import json
+
+    from . import paths
+    from .procs import Child
+    from .runner import RunError, live_port
+    try:
+        port = live_port(port)
+    except RunError as exc:
+        raise ValueError(str(exc)) from None
+    if scenario is None:                      # the one the run recorded
+        run_json = Path(str(bag) + ".logs") / "run.json"
+        scenario = json.loads(run_json.read_text()).get("scenario") if run_json.exists() else None
+        if not scenario:
+            raise ValueError(f"--live: {run_json} names no scenario; give --scenario")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    url_file = log_dir / "live_view.url"
+    url_file.unlink(missing_ok=True)
+    child = Child("rsb_live_view", [paths.VENV_PYTHON, "-m", "rsbtools.live", "--scenario", scenario, "--bag", bag,
+                                    "--port", port, "--url-file", url_file], env, log_dir)
+    deadline = time.monotonic() + timeout
+    while not url_file.exists():
+        if not child.alive or time.monotonic() > deadline:
+            from .procs import stop_all
+            stop_all([child])
+            raise ValueError(f"--live: the live view did not start:\n{child.tail()}")
+        time.sleep(0.05)
+    print(f"[rsb play] live view: {url_file.read_text().strip()}", flush=True)
+    return child
+
+
 def main_play(args) -> int:
     import sys
 
@@ -76,11 +115,17 @@ def main_play(args) -> int:
     # An explicit domain is joined as is (that is where the listeners are); otherwise lease a free one.
     lease = rosenv.DomainLease() if args.domain_id is None else None
     domain = lease.domain_id if lease else args.domain_id
-    rosenv.enter(Path(args.log_dir or (bag.parent / f"{bag.name}.play-logs")), domain)
+    log_dir = Path(args.log_dir or (bag.parent / f"{bag.name}.play-logs"))
+    env = rosenv.enter(log_dir, domain)
     print(f"[rsb play] publishing on ROS_DOMAIN_ID={domain}", flush=True)
+    view = None
     rclpy.init()
     try:
-        counts = play(bag, args.rate, delay=args.delay, wait_for=args.wait_for)
+        wait_for = list(args.wait_for)
+        if getattr(args, "live", False):
+            view = start_live_view(bag, args.scenario, args.port, env, log_dir)
+            wait_for.append(view_topic(bag))
+        counts = play(bag, args.rate, delay=args.delay, wait_for=wait_for)
     except KeyboardInterrupt:
         return 130
     except ValueError as exc:
@@ -88,6 +133,9 @@ def main_play(args) -> int:
         return 1
     finally:
         rclpy.try_shutdown()
+        if view is not None:
+            from .procs import stop_all
+            stop_all([view])
         if lease:
             lease.release()
     print(f"[rsb play] done: {sum(counts.values())} messages")

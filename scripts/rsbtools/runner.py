@@ -48,10 +48,15 @@ class RunConfig:
     fleet: bool = False          # every barrel controller in one barrel_fleet process (simulation of many)
     keep_going: bool = False     # once sim time runs, a node that dies is recorded and the others run on
     hosts: dict | None = None    # --hosts: node name -> {netns, dds_profile} (each node on a host of its own)
+    live_port: int | None = None  # --live: serve the run on a Foxglove WebSocket at this port (0: any free one)
 
     @property
     def log_dir(self) -> Path:
         return self.bag.parent / f"{self.bag.name}.logs"
+
+    @property
+    def live_url_file(self) -> Path:
+        return self.log_dir / "live_view.url"
 
     @property
     def key_file(self) -> Path:
@@ -66,6 +71,7 @@ class RunResult:
     wall_s: float
     sim_s: float
     endings: dict = field(default_factory=dict)
+    live_url: str | None = None      # --live: the view's ws:// URL
     returncodes: dict = field(default_factory=dict)
     pids: dict = field(default_factory=dict)
     deployment: dict | None = None   # the lead's last /lead/state
@@ -121,6 +127,13 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
                      float(real_time_factor), domain_id, echo, sc.name)
 
 
+def live_port(port: int) -> int:
+    """--port of --live: 0 (any free one) or 1024..65535; RunError otherwise."""
+    if not (port == 0 or 1024 <= port <= 65535):
+        raise RunError(f"--port must be 0 (any free port) or in 1024..65535, got {port}")
+    return port
+
+
 def load_hosts(path: str, fleet: bool = False) -> dict:
     """The --hosts file: JSON, node name -> {"netns": a namespace of `ip netns`, "dds_profile": its Fast DDS XML}.
 
@@ -163,6 +176,11 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
     cmds = [("rsb_recorder", [paths.VENV_PYTHON, "-m", "rsbtools.recorder", "--bag", cfg.bag,
                               "--scenario", scen, "--barrels", n, "--storage", cfg.storage,
                               *(["--no-radio-model"] if cfg.hosts else [])])]
+    if cfg.live_port is not None:
+        from .live import NODE_NAME
+        cmds.append((NODE_NAME, [paths.VENV_PYTHON, "-m", "rsbtools.live", "--scenario", scen, "--barrels", n,
+                                 "--port", cfg.live_port, "--url-file", cfg.live_url_file,
+                                 *(["--no-radio-model"] if cfg.hosts else [])]))
     barrel_yaml = paths.SRC / "rsb_barrel" / "config" / "barrel.yaml"
     if cfg.fleet:
         ids = ",".join(str(i) for i in cfg.barrel_ids)
@@ -250,7 +268,7 @@ class Supervisor:
         write_json_atomic(cfg.log_dir / "run.json", {
             "domain_id": self.lease.domain_id, "pids": self.result.pids, "bag": str(cfg.bag),
             "scenario": str(cfg.scenario_path), "barrel_ids": cfg.barrel_ids, "supervisor_pid": os.getpid(),
-            "key_file": str(cfg.key_file), "died": self.died})
+            "key_file": str(cfg.key_file), "died": self.died, "live_url": self.result.live_url})
 
     def _open_node(self) -> None:
         import rclpy
@@ -344,8 +362,23 @@ class Supervisor:
             if time.monotonic() > deadline:
                 raise RunError(f"recorder not ready after {STARTUP_TIMEOUT:.0f} s: {answer.message}")
             self.executor.spin_once(timeout_sec=0.1)
+        if self.cfg.live_port is not None:
+            self._wait_live(deadline)
         self.log(f"[rsb run] all {len(expected_nodes)} nodes up and matched after {time.monotonic() - self.t0:.1f} s; "
                  "starting sim time")
+
+    def _wait_live(self, deadline: float) -> None:
+        """The live view's URL, once its server listens (it writes the file then)."""
+        url_file = self.cfg.live_url_file
+        while not url_file.exists():
+            if time.monotonic() > deadline:
+                raise RunError(f"the live view did not start within {STARTUP_TIMEOUT:.0f} s")
+            self.executor.spin_once(timeout_sec=0.1)
+            self.check_children()
+        self.result.live_url = url_file.read_text().strip()
+        self._write_run_json()
+        self.log(f"[rsb run] live view: {self.result.live_url} (Foxglove: Open connection, Foxglove WebSocket; "
+                 "layout config/foxglove/rsb.json)")
 
     def start_sim(self) -> None:
         from rsb_common import topics
@@ -379,10 +412,10 @@ class Supervisor:
         import rclpy
         by_name = {c.name: c for c in self.children}
         groups = [["sim_node"], ["lead_node", "barrel_fleet"] + [f"barrel_{i}" for i in self.cfg.barrel_ids],
-                  ["rsb_recorder"]]
+                  ["rsb_recorder", "rsb_live_view"]]
         for g in groups:
             self.result.endings.update(stop_all([by_name[n] for n in g if n in by_name],
-                                                sigint_wait=DRAIN_LIMIT + 10.0 if g == ["rsb_recorder"] else 5.0))
+                                                sigint_wait=DRAIN_LIMIT + 10.0 if "rsb_recorder" in g else 5.0))
         self.result.returncodes = {c.name: c.proc.returncode for c in self.children}
         if self.context is not None:
             rclpy.try_shutdown(context=self.context)
@@ -456,6 +489,8 @@ def main_run(args) -> int:
         cfg.planner = getattr(args, "planner", None) or "prioritized"
         cfg.fleet = bool(getattr(args, "fleet", False))
         cfg.keep_going = bool(getattr(args, "keep_going", False))
+        if getattr(args, "live", False):
+            cfg.live_port = live_port(args.port)
         if getattr(args, "hosts", None):
             cfg.hosts = load_hosts(args.hosts, cfg.fleet)
     except (RunError, rosenv.EnvError) as exc:

@@ -17,7 +17,8 @@
       k_psi: 6.0                  # 1/m, heading error
     heartbeat_timeout: 0.5        # s without a valid heartbeat -> motors off, latched
     wheel_state_timeout: 0.5      # s without an encoder reading -> motors off, fault flag
-    status_rate: 2.0              # Hz, periodic BarrelStatus (also sent on every command)
+    status_rate: 4.0              # Hz, periodic BarrelStatus (also sent on every command); with the lead's
+                                  # link_timeout it sets the false link-loss rate (rsbtools.heartbeat_budget)
     odom_rate: 10.0               # Hz, dead-reckoned nav_msgs/Odometry
     wheel_radius: 0.10            # m, the controller's model of the wheels
     track_width: 0.40             # m

@@ -26,6 +26,7 @@ from rsb_common.scenario import RobotParams
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, WheelCommand, WheelState
 
 from .command_check import CommandLimits
+from .dead_reckoning import odometry_twist
 from .local_controller import PARAMETERS, ControllerConfig, LocalController
 from .radio_guard import RadioGuard
 from .schemes import TrackingGains
@@ -36,7 +37,7 @@ MAX_BARREL_ID = 65535
 DEFAULTS = {
     "control_period": 0.05, "kp": 20.0, "ki": 0.8, "kd": 5.0, "pid_form": "per_cycle",
     "scheme": "revised", "hold_deadband": 0.05, "tracking.k_x": 2.0, "tracking.k_y": 40.0, "tracking.k_psi": 6.0,
-    "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 2.0, "odom_rate": 10.0,
+    "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 4.0, "odom_rate": 10.0,
     "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
     "max_segment_distance": 3.0, "discrepancy_threshold": 0.5, "catch_up_limit": 1.0, "key_file": "",
 }
@@ -78,6 +79,7 @@ class BarrelPorts:
     def __init__(self, node: Node, i: int, p: dict, key: bytes | None):
         self.node, self.barrel_id = node, i
         self.key = key
+        self._odom_prev = None           # (t, pose) of the last odometry published: its twist is taken since then
         self.guard = RadioGuard(key)
         limits = CommandLimits(max_duration=p["max_segment_duration"], max_segment_distance=p["max_segment_distance"])
         gains = TrackingGains(p["tracking.k_x"], p["tracking.k_y"], p["tracking.k_psi"])
@@ -150,11 +152,18 @@ class BarrelPorts:
         self.status_pub.publish(seal_status(s, self.key))
 
     def publish_odom(self) -> None:
+        now = self.node.get_clock().now()
         o = Odometry()
-        o.header.stamp = self.node.get_clock().now().to_msg()
+        o.header.stamp = now.to_msg()
         o.header.frame_id = topics.barrel_odom_frame(self.barrel_id)     # REP-105: continuous, never reset
         o.child_frame_id = topics.barrel_frame(self.barrel_id)
-        o.pose.pose = planar_to_pose(*self.ctl.odom_continuous.pose)
+        pose = self.ctl.odom_continuous.pose
+        o.pose.pose = planar_to_pose(*pose)
+        t = now.nanoseconds * 1e-9
+        if self._odom_prev is not None and t > self._odom_prev[0]:       # twist in the child frame since the last
+            v, w = odometry_twist(self._odom_prev[1], pose, t - self._odom_prev[0])
+            o.twist.twist.linear.x, o.twist.twist.angular.z = v, w
+        self._odom_prev = (t, pose)
         self.odom_pub.publish(o)
 
 

@@ -73,3 +73,15 @@ class DeadReckoning:
         self.y += chord * math.sin(heading)
         self.yaw = wrap_angle(float(self.yaw + dpsi))
         return self.pose
+
+
+def odometry_twist(before, after, dt: float) -> tuple[float, float]:
+    """(v m/s, omega rad/s) in the robot frame between two dead-reckoned poses dt s apart, inverting eq. 4-14/4-15 (the chord lies at the mean heading)."""
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt}")
+    dpsi = float(wrap_angle(after[2] - before[2]))
+    mid = before[2] + 0.5 * dpsi
+    chord = (after[0] - before[0]) * math.cos(mid) + (after[1] - before[1]) * math.sin(mid)
+    half = 0.5 * dpsi
+    ds = chord * (half / math.sin(half) if abs(half) > 1e-9 else 1.0)      # arc length from the chord
+    return ds / dt, dpsi / dt

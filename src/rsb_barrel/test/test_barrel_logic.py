@@ -264,3 +264,19 @@ def test_inverse_increments_invalid():
         inverse_increments(1.0, 0.0, 0.0, 0.4)
     with pytest.raises(ValueError, match="not finite"):
         inverse_increments(math.nan, 0.0, 0.1, 0.4)
+
+
+@pytest.mark.parametrize("v, w", [(0.3, 0.0), (0.3, 1.1), (-0.2, -0.6), (0.0, 1.2)])
+def test_odometry_twist_inverts_dead_reckoning(v, w):
+    """A robot driven at (v, omega) for 0.1 s by wheel increments: odometry_twist of the poses before and after gives
+    (v, omega) back, forwards, backwards and turning in place."""
+    from rsb_barrel.dead_reckoning import odometry_twist
+    r, D, dt = 0.1, 0.4, 0.1
+    dr = DeadReckoning(r, D, pose=(1.0, 2.0, 0.7))
+    dr.update(0.0, 0.0)
+    before = dr.pose
+    ds, dpsi = v * dt, w * dt
+    dr.update((ds - 0.5 * D * dpsi) / r, (ds + 0.5 * D * dpsi) / r)
+    assert odometry_twist(before, dr.pose, dt) == pytest.approx((v, w), abs=1e-9)
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        odometry_twist(before, dr.pose, 0.0)

@@ -21,8 +21,9 @@ QOS = {
     # until the barrel's status acknowledges it (rsb_lead.command_link), and its writer stays reliable for every
     # other reader (recorder, the sim's radio model).
     "radio_command": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 200},
-    # The lead's reader of a barrel's odometry: the newest pose is what counts, and a reliable reader would hold every
-    # later one back until a lost one is repaired (the lead's heading estimate would lag by seconds).
+    # The lead's readers of a barrel's odometry and status: the newest one is what counts, and a reliable reader would
+    # hold every later one back until a lost one is repaired (the heading estimate lagged by seconds; a status held
+    # 3 s behind a repair once made the lead stop the team for a lost link). Both writers stay reliable.
     "radio_stream": {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 5},
     # Latched state: the newest value reaches late joiners too (the plan, the deployment's phase).
     "latched": {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1},
@@ -47,6 +48,7 @@ LEAD_PLAN = "/lead/plan"
 LEAD_STATE = "/lead/state"
 LEAD_FIXES = "/lead/fixes"
 LEAD_MARKERS = "/lead/markers"
+LEAD_SCENE = "/lead/scene"
 LEAD_DEPLOY_ACTION = "/lead/deploy"          # rsb_msgs/action/Deploy: deploy, retrieve or given targets
 LEAD_STOP_SERVICE = "/lead/stop"             # std_srvs/Trigger: global stop, run-enable off at once
 LEAD_RESUME_SERVICE = "/lead/resume"         # std_srvs/Trigger: re-arm (run-enable off for a pulse, then on)
@@ -115,7 +117,10 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
                   "every scan: the laser fixes, one pose per barrel in ascending id order (NaN: not seen)",
                   "reliable", 37.5),
         TopicSpec(LEAD_MARKERS, "visualization_msgs/msg/MarkerArray", "lead_node", "RViz / Foxglove",
-                  "1 Hz: planned paths, targets, fixes", "reliable", 1.0),
+                  "1 Hz: planned paths, targets, fixes, the limiting barrel", "reliable", 1.0),
+        TopicSpec(LEAD_SCENE, "visualization_msgs/msg/MarkerArray", "lead_node", "RViz / Foxglove",
+                  "once at start: the work area, the road's edge and lane lines, the curb, the laser and its field "
+                  "of view", "latched", None),
     ]
     for i in sorted(int(b) for b in barrel_ids):
         if simulated_radio:
@@ -129,7 +134,8 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
                       "2 copies, resent every 0.25 s until acknowledged; the barrel reads it best effort (radio_command)",
                       "reliable", None),
             TopicSpec(barrel_topic(i, "status"), "rsb_msgs/msg/BarrelStatus", f"barrel_{i}", "lead_node",
-                      "2 Hz and on every accepted or rejected command", "reliable", 2.0),
+                      "4 Hz (status_rate) and on every accepted or rejected command; the lead reads it best effort "
+                      "(radio_stream)", "reliable", 4.0),
             TopicSpec(barrel_topic(i, "odom"), "nav_msgs/msg/Odometry", f"barrel_{i}", "lead_node",
                       "10 Hz dead-reckoned pose in the barrel's odom frame (REP-105: continuous, never reset; "
                       "the map-frame pose is in BarrelStatus); the lead reads it best effort (radio_stream)", "reliable", 10.0),

@@ -80,7 +80,7 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
         res = loc.detect(ranges, float(angles[0]), float(angles[-1]), math.radians(lp.resolution_deg), lp.min_range,
                          lp.max_range)
         for k, i in enumerate(ids):
-            dep.on_odom(i, ctls[k].odom_continuous.pose)
+            dep.on_odom(i, ctls[k].odom_continuous.pose, now, (0.0, 0.0))     # no radio: never late
         dep.on_scan(now, res.detections)
         for cmd in dep.tick(now):
             seq[cmd.barrel_id] += 1

@@ -22,7 +22,7 @@ lead_node:
     guard_tolerance: 0.15         # m, after done: a barrel farther than this from its place is displaced (re-placed)
     guard_search_radius: 3.0      # m, after done: a lost barrel is looked for this far around its place
     guard_max_replacements: 3     # re-placements after one deployment; beyond that the lead only reports
-    link_timeout: 3.0             # s without an authentic BarrelStatus (2 Hz): the barrel's radio link is lost;
+    link_timeout: 4.0             # s without an authentic BarrelStatus (4 Hz): the barrel's radio link is lost;
                                   # stops a moving team, reported while the formation stands (docs/reliability.md)
     link_wait: 60.0               # s a deployment waits for every barrel's radio link before it starts (an authentic
                                   # status in this session and a matched command reader); then it fails, naming them

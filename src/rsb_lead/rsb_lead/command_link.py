@@ -3,7 +3,7 @@
 ROS-free. Every command_period a new command goes to each barrel; a command not acknowledged
 (BarrelStatus.last_accepted_seq >= its seq) within ack_timeout is sent again, at most
 max_retransmissions times within the period. A barrel that has sent no authentic status for
-link_timeout (statuses come at status_rate, 2 Hz) has lost its radio link (docs/reliability.md).
+link_timeout (statuses come at status_rate, 4 Hz) has lost its radio link (docs/reliability.md).
 """
 from __future__ import annotations
 

@@ -45,6 +45,7 @@ IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE, REPLACE = (PHASE_
     LeadState.PHASE_DONE, LeadState.PHASE_FAILED, LeadState.PHASE_STOPPED, LeadState.PHASE_IDLE,
     LeadState.PHASE_REPLACE))
 ACTIVE = (IDENTIFY, PLAN, EXECUTE, CORRECT, REPLACE)     # a fault or an operator's stop stops these
+MAX_ODOM_LAG = 0.5   # s: odometry older than this is carried by its twist for this long at most (a turn ends)
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,8 @@ class BarrelTrack:
     odom_yaw: float | None = None
     odom: tuple | None = None         # the barrel's dead reckoning (x, y, yaw) in its continuous odom frame
     odom_at_fix: tuple | None = None  # its value when the latest fix was taken
+    odom_stamp: float | None = None   # s, the barrel's stamp of that odometry (it crossed the radio since)
+    odom_rates: tuple = (0.0, 0.0)    # (v m/s, omega rad/s): its twist then
     travel: TravelScale = field(default_factory=TravelScale)   # true over dead-reckoned travel (travel_scale)
 
 
@@ -144,11 +147,12 @@ class Deployment:
             self._enter(STOPPED, now)
             self.log.append(("error", f"deployment stopped: {reason}"))
 
-    def on_odom(self, barrel_id: int, pose) -> None:
-        """The barrel's reported dead-reckoned pose (x, y, yaw)."""
+    def on_odom(self, barrel_id: int, pose, stamp: float, rates: tuple[float, float]) -> None:
+        """The barrel's reported dead-reckoned pose (x, y, yaw) stamped on its clock, with its twist (v, omega)."""
         if barrel_id in self.tracks:
             tr = self.tracks[barrel_id]
             tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
+            tr.odom_stamp, tr.odom_rates = float(stamp), (float(rates[0]), float(rates[1]))
 
     def on_acknowledged(self, barrel_id: int, now: float) -> None:
         """The barrel's status acknowledged a newer command than before (BarrelStatus.last_accepted_seq)."""
@@ -518,13 +522,22 @@ class Deployment:
         tr = self.tracks[i]
         heading = tr.heading.heading if tr.heading.heading is not None else 0.0
         x, y = tr.fix
-        if self._scan_time - tr.fix_time > 0.15 and tr.odom is not None and tr.odom_at_fix is not None:
+        carried = self._scan_time - tr.fix_time > 0.15 and tr.odom is not None and tr.odom_at_fix is not None
+        if carried:
             # the odom frame's displacement since the fix, turned into the map frame by the heading estimate
             rot = heading - tr.odom[2]
             dx, dy = tr.odom[0] - tr.odom_at_fix[0], tr.odom[1] - tr.odom_at_fix[1]
             x += math.cos(rot) * dx - math.sin(rot) * dy
             y += math.sin(rot) * dx + math.cos(rot) * dy
-        return (float(x), float(y), float(heading))
+        # The heading follows the odometry's yaw, which the radio delivers late: carry it (and a carried position)
+        # to the latest scan with the odometry's own twist. Unextrapolated, a barrel turning at 65 deg/s as a period
+        # began was sent a heading 20 deg old, drove its whole period on it, and tripped its discrepancy check.
+        lag = min(max(self._scan_time - tr.odom_stamp, 0.0), MAX_ODOM_LAG) if tr.odom_stamp is not None else 0.0
+        v, w = tr.odom_rates
+        if carried:
+            x += v * lag * math.cos(heading + 0.5 * w * lag)
+            y += v * lag * math.sin(heading + 0.5 * w * lag)
+        return (float(x), float(y), float(wrap_angle(heading + w * lag)))
 
     def _sample_index(self, now: float) -> int:
         """Index of `now` in the plan's 0.1 s samples."""
@@ -551,6 +564,30 @@ class Deployment:
             dev = math.hypot(tr.fix[0] - want[0], tr.fix[1] - want[1]) if tr.fix is not None else math.nan
             out[i] = (frac, dev)
         return out
+
+    def limiting(self, now: float) -> tuple[int, str]:
+        """The barrel that holds the deployment up now, and why: the one being nudged (identify), the one whose path
+        sets the makespan (plan, and execute until a fix lags), the one farthest off its plan (execute), or the one
+        farthest from its target (correct); (0, '') otherwise."""
+        if self.phase == IDENTIFY and self._ident is not None and self._nudge_sent is not None:
+            k = self._ident.next_barrel()
+            return (int(k), "nudged for identification") if k is not None else (0, "")
+        if self.plan is None or self.phase not in (EXECUTE, CORRECT, PLAN):
+            return 0, ""
+        if self.phase == CORRECT:
+            errors = {i: math.dist(self.tracks[i].fix, self.plan.targets[i]) for i in self.ids
+                      if self.tracks[i].fix is not None and i in self.plan.targets}
+            if errors:
+                i = max(errors, key=errors.get)
+                return int(i), f"farthest from its target: {errors[i]:.2f} m"
+        if self.phase == EXECUTE:
+            devs = {i: d for i, (_, d) in self.progress(now).items() if not math.isnan(d)}
+            if devs and max(devs.values()) > 0.5 * self.cfg.deviation_limit:
+                i = max(devs, key=devs.get)
+                return int(i), f"largest deviation from its plan: {devs[i]:.2f} m (stop at {self.cfg.deviation_limit:g} m)"
+        ends = {i: bp.completion_periods * bp.period for i, bp in self.plan.plan.barrels.items()}
+        i = max(ends, key=ends.get)
+        return int(i), f"sets the makespan: arrives last, at {ends[i]:.0f} s"
 
     def _reversing(self, i: int, now: float) -> bool:
         if self.plan is None or self.phase != EXECUTE:

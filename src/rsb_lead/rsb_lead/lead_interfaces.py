@@ -66,6 +66,7 @@ def state_message(dep, now: float, run_enable: bool, statuses: dict, frame_id: s
     """LeadState of a Deployment (rsb_lead.deployment) at time now on the lead clock."""
     msg = LeadState(phase=PHASE_CODES[dep.phase], reason=dep.reason, run_enable=bool(run_enable),
                     has_plan=dep.t0 is not None, max_deviation=float(dep.max_deviation))
+    msg.limiting_barrel, msg.limiting_reason = dep.limiting(now)
     to_time(now, msg.header.stamp)
     msg.header.frame_id = frame_id
     if dep.t0 is not None:
@@ -143,3 +144,46 @@ def plan_summary(msg) -> dict:
             "priorities": [(int(a), int(b)) for a, b in zip(msg.priority_first, msg.priority_second, strict=True)],
             "min_separation_m": float(msg.min_separation), "in_work_area": bool(msg.in_work_area),
             "visibility_ok": bool(msg.visibility_ok), "speed_ok": bool(msg.speed_ok)}
+
+
+def _line_marker(ns: str, mid: int, kind: int, points, width: float, rgba, frame_id: str):
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker
+    m = Marker(ns=ns, id=mid, type=kind, action=Marker.ADD)
+    m.header.frame_id = frame_id
+    m.pose.orientation.w = 1.0
+    m.scale.x = width
+    m.color.r, m.color.g, m.color.b, m.color.a = rgba
+    m.points = [Point(x=float(x), y=float(y)) for x, y in points]
+    return m
+
+
+SCENE_COLORS = {"work_area": (0.1, 0.8, 0.1, 1.0), "edge": (0.95, 0.95, 0.95, 1.0), "lane": (0.7, 0.7, 0.7, 1.0),
+                "curb": (0.35, 0.35, 0.35, 1.0), "laser": (0.1, 0.4, 1.0, 1.0), "laser_fov": (0.1, 0.4, 1.0, 0.5)}
+
+
+def scene_markers(scenario, frame_id: str = "map"):
+    """The lead's static scene as a MarkerArray: the work area, the road's edge and lane lines and the curb
+    (rsb_common.road), the laser and its field of view at its range."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from rsb_common.road import laser_fan, road_lines
+
+    area = list(scenario.world.work_area)
+    arr = MarkerArray()
+    arr.markers.append(_line_marker("work_area", 0, Marker.LINE_STRIP, area + area[:1], 0.06,
+                                    SCENE_COLORS["work_area"], frame_id))
+    for k, line in enumerate(road_lines(scenario)):
+        arr.markers.append(_line_marker(f"road_{line.kind}", k, Marker.LINE_STRIP, line.points,
+                                        0.2 if line.kind == "curb" else 0.12, SCENE_COLORS[line.kind], frame_id))
+    x, y, yaw = scenario.laser.pose
+    arr.markers.append(_line_marker("laser_fov", 0, Marker.LINE_STRIP, laser_fan((x, y, yaw), scenario.laser.max_range),
+                                    0.04, SCENE_COLORS["laser_fov"], frame_id))
+    laser = Marker(ns="laser", id=0, type=Marker.CUBE, action=Marker.ADD)
+    laser.header.frame_id = frame_id
+    laser.pose.position.x, laser.pose.position.y, laser.pose.position.z = float(x), float(y), 0.105
+    laser.pose.orientation.z, laser.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    laser.scale.x, laser.scale.y, laser.scale.z = 0.156, 0.155, 0.21   # m, the LMS200's housing
+    laser.color.r, laser.color.g, laser.color.b, laser.color.a = SCENE_COLORS["laser"]
+    arr.markers.append(laser)
+    return arr

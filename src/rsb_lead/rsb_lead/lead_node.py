@@ -56,7 +56,7 @@ from . import formation_guard as fg
 from .command_link import Link
 from .coordination_space import MODES
 from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
-from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, state_message
+from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, scene_markers, state_message
 from .localization import DetectorParams, Localizer
 from .planner import choose_targets, config_for, plan_scenario, with_targets
 
@@ -89,6 +89,7 @@ class LeadNode(Node):
         self.links = {i: Link(i) for i in self.ids}
         self.status = {}                 # latest BarrelStatus per barrel
         self._odom_stamp = {}            # barrel -> header stamp (s) of the newest odometry taken
+        self._status_stamp = {}          # barrel -> header stamp (s) of the newest status taken (this boot)
         self.last_cmd = {}
         self.run_enable = True
         self.reenable_until = None       # while set, run_enable is held false to re-arm latched barrels
@@ -118,11 +119,13 @@ class LeadNode(Node):
         self.state_pub = self.create_publisher(LeadState, topics.LEAD_STATE, qos_profile("latched"))
         self.fix_pub = self.create_publisher(PoseArray, topics.LEAD_FIXES, rel)
         self.marker_pub = self.create_publisher(MarkerArray, topics.LEAD_MARKERS, rel)
+        self.scene_pub = self.create_publisher(MarkerArray, topics.LEAD_SCENE, qos_profile("latched"))
+        self.scene_pub.publish(scene_markers(self.scenario, topics.MAP_FRAME))
         self.cmd_pubs = {i: self.create_publisher(BarrelCommand, p["command_topic_prefix"]
                                                   + topics.barrel_topic(i, "command"), rel) for i in self.ids}
         for i in self.ids:
             self.create_subscription(BarrelStatus, topics.barrel_topic(i, "status"),
-                                     lambda m, i=i: self._on_status(i, m), rel)
+                                     lambda m, i=i: self._on_status(i, m), qos_profile("radio_stream"))
             self.create_subscription(Odometry, topics.barrel_topic(i, "odom"), lambda m, i=i: self._on_odom(i, m),
                                      qos_profile("radio_stream"))
         self.create_subscription(LaserScan, topics.SCAN, self._on_scan, qos_profile("sensor"))
@@ -149,7 +152,7 @@ class LeadNode(Node):
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
                     "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": "",
                     "guard_tolerance": 0.15, "guard_search_radius": 3.0, "guard_max_replacements": 3,
-                    "link_timeout": 3.0, "link_wait": 60.0}
+                    "link_timeout": 4.0, "link_wait": 60.0}
         p = declare_params(self, defaults)
         if p["planner_mode"] not in MODES:
             raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
@@ -410,11 +413,15 @@ class LeadNode(Node):
                                       throttle_duration_sec=5.0)
             return
         link = self.links[i]
+        stamp = from_time(msg.header.stamp)
         if msg.boot_id != link.boot_id:
             if link.boot_id:
                 self.get_logger().warning(f"barrel {i} restarted (boot id {link.boot_id} -> {msg.boot_id}): it "
                                           "stays stopped until commanded again")
             link.boot_id = msg.boot_id
+        elif stamp < self._status_stamp.get(i, -math.inf):
+            return          # best effort over a jittery radio: an older status arriving late would undo a newer one
+        self._status_stamp[i] = stamp
         self.status[i] = msg
         if link.heard_from(self._now()):
             self.get_logger().info(f"barrel {i}: radio link back")
@@ -436,7 +443,9 @@ class LeadNode(Node):
         self._odom_stamp[i] = stamp
         q = msg.pose.pose.orientation
         yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
-        self.deployment.on_odom(i, (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw))
+        twist = msg.twist.twist
+        self.deployment.on_odom(i, (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw), stamp,
+                                (twist.linear.x, twist.angular.z))
 
     def _on_scan(self, msg: LaserScan) -> None:
         self.scans += 1
@@ -574,7 +583,32 @@ class LeadNode(Node):
             m.scale.x = m.scale.y = 2 * self.scenario.robot.radius
             m.scale.z, m.color.r, m.color.a = 0.1, 1.0, 0.6
             arr.markers.append(m)
+        arr.markers += self._limiting_markers(stamp)
         self.marker_pub.publish(arr)
+
+    def _limiting_markers(self, stamp) -> list:
+        """A ring and a label on the barrel that holds the deployment up (LeadState.limiting_barrel); deleted when none."""
+        i, why = self.deployment.limiting(self._now())
+        tr = self.deployment.tracks.get(i)
+        ring = Marker(ns="limiting", id=0, type=Marker.CYLINDER, action=Marker.ADD)
+        label = Marker(ns="limiting", id=1, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
+        for m in (ring, label):
+            m.header.stamp, m.header.frame_id = stamp, topics.MAP_FRAME
+            m.pose.orientation.w = 1.0
+        if tr is None or tr.fix is None:
+            ring.action = label.action = Marker.DELETE
+            return [ring, label]
+        r = self.scenario.robot.radius
+        for m in (ring, label):
+            m.pose.position.x, m.pose.position.y = float(tr.fix[0]), float(tr.fix[1])
+        ring.scale.x = ring.scale.y = 4 * r
+        ring.scale.z = 0.02
+        ring.color.r, ring.color.g, ring.color.a = 1.0, 0.1, 0.5
+        label.pose.position.z = 1.6
+        label.scale.z = 0.4
+        label.color.r = label.color.g = label.color.b = label.color.a = 1.0
+        label.text = f"barrel {i}: {why}"
+        return [ring, label]
 
     def _diagnostics(self, state: bool = True) -> None:
         if state:

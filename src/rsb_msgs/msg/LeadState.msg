@@ -18,4 +18,6 @@ bool run_enable                # the heartbeat's run-enable as sent
 bool has_plan                  # a plan is in force; plan_start is its t0
 builtin_interfaces/Time plan_start
 float64 max_deviation          # m, largest fix-to-plan distance of this deployment so far
+uint16 limiting_barrel         # the barrel that currently holds the deployment up (0: none); see limiting_reason
+string limiting_reason         # why: nudged for identification, sets the makespan, largest deviation, farthest from its target
 BarrelProgress[] barrels       # ascending barrel_id

@@ -1,0 +1,209 @@
+"""Live view bridge: raw subscriptions to a run's topics, served on a Foxglove WebSocket (foxglove-sdk) with the bags' ros2msg schemas and CDR.
+
+Run as `python -m rsbtools.live --scenario S [--barrels N] [--no-radio-model] [--port P]` (`rsb run --live`)
+or `--bag BAG --scenario S` (`rsb play BAG --live`: the bag's topics). It binds 127.0.0.1 only and prints
+`live view: ws://127.0.0.1:P`. A viewer never slows the graph: the readers are best effort (latched topics
+stay reliable and transient local, so a late viewer gets the plan and the scene), each message goes into
+one bounded queue (QUEUE_DEPTH, the newest dropped when full), a sender thread hands it to the SDK, and the
+SDK keeps a bounded backlog per client (BACKLOG, the oldest dropped). Drops and backlog overflows are counted
+in /diagnostics ("live_view", 1 Hz). The laser's map pose goes out as a foxglove.FrameTransforms on /tf.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import queue
+import sys
+import threading
+from pathlib import Path
+
+import foxglove
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from foxglove.channels import FrameTransformsChannel
+from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Vector3
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from rsb_common import topics
+from rsb_common.geometry import quaternion_from_yaw
+from rsb_common.ros_adapter import StopSignals, qos_profile, spin_until_signalled
+from rsb_common.scenario import load_scenario
+
+from .bag import typestore
+from .msgtypes import message_class
+
+NODE_NAME = "rsb_live_view"
+DEFAULT_PORT = 8765          # Foxglove's default WebSocket port
+QUEUE_DEPTH = 2000           # messages between the readers and the sender thread (about 1 s of a 5-barrel run)
+BACKLOG = 1024               # messages the SDK buffers per client before it drops that client's oldest
+TF_PERIOD = 1.0              # s wall: the laser's transform again, for viewers that joined since
+DIAG_PERIOD = 1.0            # s wall
+STOP_TIMEOUT = 2.0           # s wall the server's stop may wait for its clients
+
+
+class _BacklogCounter(logging.Handler):
+    """Counts the SDK's "outbox for client ... full" notes (it drops that client's oldest messages then; the
+    note is throttled, so this counts overflow episodes, not messages)."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.count = 0
+
+    def emit(self, record) -> None:
+        if "outbox for client" in record.getMessage():
+            self.count += 1
+
+
+def ros2msg_schema(ts, type_name: str) -> foxglove.Schema:
+    """The type's .msg text with its dependencies, as rosbags writes it into an MCAP bag's schema."""
+    text, _ = ts.generate_msgdef(type_name, ros_version=2)
+    return foxglove.Schema(name=type_name, encoding="ros2msg", data=text.encode())
+
+
+def reader_qos(qos_key: str):
+    """Latched topics as published (a late viewer gets the last one); every other topic best effort and shallow."""
+    return qos_profile(qos_key) if topics.QOS[qos_key]["durability"] == "transient_local" else \
+        qos_profile("sensor", depth=10)
+
+
+class LiveView(Node):
+    def __init__(self, table: list[tuple[str, str, str]], laser_pose, port: int):
+        super().__init__(NODE_NAME, parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.backlog = _BacklogCounter()
+        logging.getLogger("foxglove").addHandler(self.backlog)
+        logging.getLogger("foxglove").setLevel(logging.INFO)
+        self.server = foxglove.start_server(name="rsb", host="127.0.0.1", port=port, message_backlog_size=BACKLOG)
+        self.port = self.server.port
+        ts = typestore()
+        self.queue: queue.Queue = queue.Queue(maxsize=QUEUE_DEPTH)
+        self.received = dict.fromkeys((t for t, _, _ in table), 0)
+        self.dropped = dict.fromkeys(self.received, 0)
+        self.sent = 0
+        self.channels, self.subs = {}, []
+        for name, type_name, qos_key in table:
+            ch = foxglove.Channel(name, schema=ros2msg_schema(ts, type_name), message_encoding="cdr")
+            self.channels[name] = ch
+            self.subs.append(self.create_subscription(message_class(type_name), name,
+                                                      lambda raw, name=name: self._take(name, raw),
+                                                      reader_qos(qos_key), raw=True))
+        self.tf = FrameTransformsChannel("/tf")
+        qx, qy, qz, qw = quaternion_from_yaw(laser_pose[2])
+        self.laser_tf = FrameTransforms(transforms=[FrameTransform(
+            parent_frame_id=topics.MAP_FRAME, child_frame_id=topics.LASER_FRAME,
+            translation=Vector3(x=float(laser_pose[0]), y=float(laser_pose[1]), z=0.0),
+            rotation=Quaternion(x=qx, y=qy, z=qz, w=qw))])
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos_profile("reliable"))
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(TF_PERIOD, self._log_tf, clock=wall)
+        self.create_timer(DIAG_PERIOD, self._diagnostics, clock=wall)
+        self._running = True
+        self.sender = threading.Thread(target=self._send, name="live-view-sender", daemon=True)
+        self.sender.start()
+        self._log_tf()
+
+    def _take(self, name: str, raw: bytes) -> None:
+        self.received[name] += 1
+        try:
+            self.queue.put_nowait((name, bytes(raw), self.get_clock().now().nanoseconds))
+        except queue.Full:
+            self.dropped[name] += 1
+
+    def _send(self) -> None:
+        while self._running:
+            try:
+                name, raw, stamp = self.queue.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            self.channels[name].log(raw, log_time=stamp)
+            self.sent += 1
+
+    def _log_tf(self) -> None:
+        self.tf.log(self.laser_tf, log_time=self.get_clock().now().nanoseconds)
+
+    def _diagnostics(self) -> None:
+        dropped = sum(self.dropped.values())
+        st = DiagnosticStatus(name="live_view", hardware_id="live_view",
+                              level=DiagnosticStatus.OK if not dropped and not self.backlog.count else DiagnosticStatus.WARN,
+                              message=f"ws://127.0.0.1:{self.port}")
+        st.values = [KeyValue(key="received", value=str(sum(self.received.values()))),
+                     KeyValue(key="sent", value=str(self.sent)),
+                     KeyValue(key="queue_dropped", value=str(dropped)),
+                     KeyValue(key="client_backlog_full", value=str(self.backlog.count))]
+        st.values += [KeyValue(key=f"dropped {t}", value=str(n)) for t, n in self.dropped.items() if n]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+
+    def close(self) -> None:
+        """Stop sending and the server. The SDK's stop waits for every client to take its close frame, which a viewer
+        that never reads never does: it gets STOP_TIMEOUT, then the process ends without it (nothing is lost: the
+        bridge holds no data of its own)."""
+        self._running = False
+        self.sender.join(timeout=2.0)
+        stopping = threading.Thread(target=self.server.stop, name="live-view-stop", daemon=True)
+        stopping.start()
+        stopping.join(timeout=STOP_TIMEOUT)
+        if stopping.is_alive():
+            print(f"live view: a client did not take the server's close within {STOP_TIMEOUT:g} s; stopping without it",
+                  flush=True)
+        logging.getLogger("foxglove").removeHandler(self.backlog)
+
+
+def topics_of_bag(bag: Path) -> list[tuple[str, str, str]]:
+    """(topic, type, QOS key) of every topic in a bag: latched where its publisher offered transient local."""
+    from .bag import open_reader
+    with open_reader(bag) as reader:
+        out = {}
+        for c in reader.connections:
+            offered = getattr(c.ext, "offered_qos_profiles", None) or []
+            latched = any(getattr(q, "durability", None) is not None and q.durability.name == "TRANSIENT_LOCAL"
+                          for q in offered)
+            out[c.topic] = (c.topic, c.msgtype, "latched" if latched else "reliable")
+    return [out[t] for t in sorted(out)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="rsbtools.live", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True, help="the run's scenario (its topics, the laser's pose)")
+    ap.add_argument("--barrels", type=int, default=0)
+    ap.add_argument("--no-radio-model", action="store_true", help="the lead sends straight to the barrels")
+    ap.add_argument("--bag", type=Path, default=None, help="serve this bag's topics (rsb play --live)")
+    ap.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port (default {DEFAULT_PORT}; 0: any free)")
+    ap.add_argument("--url-file", type=Path, default=None, help="write the URL here once the server listens")
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    if args.barrels:
+        scenario = scenario.with_barrel_count(args.barrels)
+    if args.bag is not None:
+        table = topics_of_bag(args.bag)
+    else:
+        table = [(t.name, t.type, t.qos) for t in topics.topic_table(scenario.barrel_ids(),
+                                                                   simulated_radio=not args.no_radio_model)]
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    with StopSignals() as stop:
+        try:
+            view = LiveView(table, scenario.laser.pose, args.port)
+        except RuntimeError as exc:          # the SDK's bind error (port in use)
+            print(f"live view: cannot serve on 127.0.0.1:{args.port}: {exc}", file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            return 1
+        url = f"ws://127.0.0.1:{view.port}"
+        print(f"live view: {url} ({len(table)} topics)", flush=True)
+        if args.url_file is not None:
+            tmp = args.url_file.with_name(args.url_file.name + ".tmp")
+            tmp.write_text(url + "\n")
+            tmp.replace(args.url_file)
+        try:
+            spin_until_signalled(view, stop)
+        finally:
+            view.close()
+            view.destroy_node()
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
