@@ -43,20 +43,27 @@ def _bag_raw(bag) -> dict:
     return out
 
 
-def test_a_foxglove_client_decodes_the_run_to_the_bags_values(tmp_path):
+def _enough(got):
+    return len(got[topics.SCAN]) >= 40 and len(got[topics.GROUND_TRUTH]) >= 20 and got[topics.LEAD_STATE]
+
+
+@pytest.fixture(scope="module")
+def watched(tmp_path_factory):
+    """A 2-barrel idle run with --live, watched by a client on WANTED until it has 40 scans."""
+    bag = tmp_path_factory.mktemp("live") / "bag"
+    proc = start_run(bag, "--barrels", 2, "--duration", 12, "--live", "--port", 0)
+    url = _live_url(bag.parent / "bag.logs", proc)
+    info, channels, got = asyncio.run(collect(url, WANTED, _enough))
+    out, err = proc.communicate(timeout=300)
+    return {"bag": bag, "url": url, "rc": proc.returncode, "out": out, "err": err, "channels": channels, "got": got}
+
+
+def test_a_foxglove_client_decodes_the_run_to_the_bags_values(watched):
     """The server advertises our topics with their ros2msg schemas and CDR; what a subscriber receives on /scan,
     /sim/ground_truth and /lead/state decodes with rosbags to the messages the bag recorded, byte for byte."""
-    bag = tmp_path / "bag"
-    proc = start_run(bag, "--barrels", 2, "--duration", 12, "--live", "--port", 0)
-    url = _live_url(tmp_path / "bag.logs", proc)
-    assert url.startswith("ws://127.0.0.1:")
-
-    def enough(got):
-        return len(got[topics.SCAN]) >= 40 and len(got[topics.GROUND_TRUTH]) >= 20 and got[topics.LEAD_STATE]
-    info, channels, got = asyncio.run(collect(url, WANTED, enough))
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err[-3000:]
-    assert f"live view: {url}" in out + err
+    bag, url, channels, got = watched["bag"], watched["url"], watched["channels"], watched["got"]
+    assert watched["rc"] == 0, watched["err"][-3000:]
+    assert url.startswith("ws://127.0.0.1:") and f"live view: {url}" in watched["out"] + watched["err"]
 
     ts = typestore()
     table = {t.name: t.type for t in topics.topic_table([1, 2])}
@@ -80,10 +87,41 @@ def test_a_foxglove_client_decodes_the_run_to_the_bags_values(tmp_path):
     assert [b.barrel_id for b in state.barrels] == [1, 2]
 
 
+def test_a_bag_plays_into_the_live_view(watched):
+    """`rsb play BAG --live`: a client of the bridge receives the bag's own messages as it plays."""
+    import subprocess
+    import sys
+    import threading
+
+    from conftest import REPO, RSB
+    proc = subprocess.Popen([sys.executable, str(RSB), "play", str(watched["bag"]), "--live", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=REPO)
+    lines, found = [], threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line)
+            if "[rsb play] live view: ws://" in line:
+                found.set()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert found.wait(120), "".join(lines)[-3000:]
+        url = next(x for x in lines if "[rsb play] live view: ws://" in x).split("live view: ")[1].strip()
+        _, _, got = asyncio.run(collect(url, WANTED, _enough))
+        assert proc.wait(timeout=120) == 0, "".join(lines)[-3000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    recorded = _bag_raw(watched["bag"])
+    for name in WANTED:
+        assert got[name] and all(payload in recorded[name] for _, payload in got[name]), name
+
+
 def test_a_viewer_that_never_reads_leaves_the_graphs_rates_within_1_percent(tmp_path):
-    """A client subscribes to every topic and never reads (a 4 kB receive buffer): the server's outbox for it fills
-    and drops (counted in the live view's /diagnostics), while the simulator holds real time within 1 % and every
-    periodic topic its nominal rate within 1 % of sim time."""
+    """A client subscribes to every topic and never reads (a 4 kB receive buffer): the bridge reads all 47 topics for
+    it, the server's outbox for it fills and drops (counted in the live view's /diagnostics), while the simulator
+    holds real time within 1 % and every periodic topic its nominal rate within 1 % of sim time."""
     duration, steady_from = 25.0, 3.0
     bag = tmp_path / "bag"
     proc = start_run(bag, "--duration", duration, "--live", "--port", 0)
@@ -104,7 +142,7 @@ def test_a_viewer_that_never_reads_leaves_the_graphs_rates_within_1_percent(tmp_
             if st.hardware_id == "live_view":
                 live.append(values)
     assert live and int(live[-1]["client_backlog_full"]) >= 1, live[-1:]       # the viewer really fell behind
-    assert int(live[-1]["queue_dropped"]) == 0, live[-1]
+    assert int(live[-1]["topics_watched"]) == len(topics.topic_table(range(1, 6))), live[-1]   # it watched them all
     assert rtf and rtf[-1] == pytest.approx(1.0, abs=0.01), rtf[-5:]
     stamps = sim_stamps(bag)
     checked = 0
@@ -120,5 +158,5 @@ def test_a_viewer_that_never_reads_leaves_the_graphs_rates_within_1_percent(tmp_
         checked += 1
     assert checked >= 30
     print(f"\nstalled viewer: real-time factor {rtf[-1]:.2f}, {checked} periodic topics at their rates within 1 %; "
-          f"the bridge received {live[-1]['received']}, sent {live[-1]['sent']}, queue drops "
-          f"{live[-1]['queue_dropped']}, viewer outbox-full episodes {live[-1]['client_backlog_full']}")
+          f"the bridge forwarded {live[-1]['forwarded']} messages of {live[-1]['topics_watched']} topics, viewer "
+          f"outbox-full episodes {live[-1]['client_backlog_full']}")

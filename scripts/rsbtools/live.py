@@ -2,17 +2,17 @@
 
 Run as `python -m rsbtools.live --scenario S [--barrels N] [--no-radio-model] [--port P]` (`rsb run --live`)
 or `--bag BAG --scenario S` (`rsb play BAG --live`: the bag's topics). It binds 127.0.0.1 only and prints
-`live view: ws://127.0.0.1:P`. A viewer never slows the graph: the readers are best effort (latched topics
-stay reliable and transient local, so a late viewer gets the plan and the scene), each message goes into
-one bounded queue (QUEUE_DEPTH, the newest dropped when full), a sender thread hands it to the SDK, and the
-SDK keeps a bounded backlog per client (BACKLOG, the oldest dropped). Drops and backlog overflows are counted
-in /diagnostics ("live_view", 1 Hz). The laser's map pose goes out as a foxglove.FrameTransforms on /tf.
+`live view: ws://127.0.0.1:P`. A viewer never slows the graph: the bridge is niced, it reads a topic only while
+some client watches it (as foxglove_bridge does), its readers are best effort and shallow (latched topics stay
+reliable and transient local, so a late viewer gets the plan and the scene), and the SDK keeps a bounded
+backlog per client (BACKLOG, the oldest dropped when a client falls behind; counted in /diagnostics,
+"live_view", 1 Hz). The laser's map pose goes out as a foxglove.FrameTransforms on /tf.
 """
 from __future__ import annotations
 
 import argparse
 import logging
-import queue
+import os
 import sys
 import threading
 from pathlib import Path
@@ -22,7 +22,9 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Vector3
+from foxglove.websocket import ServerListener
 from rclpy.clock import Clock, ClockType
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -37,11 +39,12 @@ from .msgtypes import message_class
 
 NODE_NAME = "rsb_live_view"
 DEFAULT_PORT = 8765          # Foxglove's default WebSocket port
-QUEUE_DEPTH = 2000           # messages between the readers and the sender thread (about 1 s of a 5-barrel run)
 BACKLOG = 1024               # messages the SDK buffers per client before it drops that client's oldest
 TF_PERIOD = 1.0              # s wall: the laser's transform again, for viewers that joined since
 DIAG_PERIOD = 1.0            # s wall
 STOP_TIMEOUT = 2.0           # s wall the server's stop may wait for its clients
+NICE = 10                    # the bridge's niceness: below every node of the graph
+RESUBSCRIBE_PERIOD = 0.2     # s wall: how soon a client's subscription gets its ROS reader
 
 
 class _BacklogCounter(logging.Handler):
@@ -69,26 +72,42 @@ def reader_qos(qos_key: str):
         qos_profile("sensor", depth=10)
 
 
+class _Interest(ServerListener):
+    """Counts the clients subscribed to each topic (the SDK calls it from its own threads; the node polls it)."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.clients = {}
+
+    def on_subscribe(self, client, channel) -> None:
+        with self.lock:
+            self.clients[channel.topic] = self.clients.get(channel.topic, 0) + 1
+
+    def on_unsubscribe(self, client, channel) -> None:
+        with self.lock:
+            self.clients[channel.topic] = max(0, self.clients.get(channel.topic, 0) - 1)
+
+    def wanted(self) -> set:
+        with self.lock:
+            return {t for t, n in self.clients.items() if n > 0}
+
+
 class LiveView(Node):
     def __init__(self, table: list[tuple[str, str, str]], laser_pose, port: int):
         super().__init__(NODE_NAME, parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.backlog = _BacklogCounter()
         logging.getLogger("foxglove").addHandler(self.backlog)
         logging.getLogger("foxglove").setLevel(logging.INFO)
-        self.server = foxglove.start_server(name="rsb", host="127.0.0.1", port=port, message_backlog_size=BACKLOG)
+        self.table = {name: (type_name, qos_key) for name, type_name, qos_key in table}
+        self.interest = _Interest()
+        self.server = foxglove.start_server(name="rsb", host="127.0.0.1", port=port, message_backlog_size=BACKLOG,
+                                            server_listener=self.interest)
         self.port = self.server.port
         ts = typestore()
-        self.queue: queue.Queue = queue.Queue(maxsize=QUEUE_DEPTH)
-        self.received = dict.fromkeys((t for t, _, _ in table), 0)
-        self.dropped = dict.fromkeys(self.received, 0)
-        self.sent = 0
-        self.channels, self.subs = {}, []
-        for name, type_name, qos_key in table:
-            ch = foxglove.Channel(name, schema=ros2msg_schema(ts, type_name), message_encoding="cdr")
-            self.channels[name] = ch
-            self.subs.append(self.create_subscription(message_class(type_name), name,
-                                                      lambda raw, name=name: self._take(name, raw),
-                                                      reader_qos(qos_key), raw=True))
+        self.received = dict.fromkeys(self.table, 0)
+        self.channels = {name: foxglove.Channel(name, schema=ros2msg_schema(ts, type_name), message_encoding="cdr")
+                         for name, (type_name, _) in self.table.items()}
+        self.subs = {}                 # topic -> raw subscription, only while a client is subscribed to it
         self.tf = FrameTransformsChannel("/tf")
         qx, qy, qz, qw = quaternion_from_yaw(laser_pose[2])
         self.laser_tf = FrameTransforms(transforms=[FrameTransform(
@@ -99,40 +118,36 @@ class LiveView(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(TF_PERIOD, self._log_tf, clock=wall)
         self.create_timer(DIAG_PERIOD, self._diagnostics, clock=wall)
-        self._running = True
-        self.sender = threading.Thread(target=self._send, name="live-view-sender", daemon=True)
-        self.sender.start()
+        self.create_timer(RESUBSCRIBE_PERIOD, self._resubscribe, clock=wall)
         self._log_tf()
 
-    def _take(self, name: str, raw: bytes) -> None:
-        self.received[name] += 1
-        try:
-            self.queue.put_nowait((name, bytes(raw), self.get_clock().now().nanoseconds))
-        except queue.Full:
-            self.dropped[name] += 1
+    def _resubscribe(self) -> None:
+        """On the executor, every RESUBSCRIBE_PERIOD: a raw reader for each topic some client watches, none for the others (as foxglove_bridge
+        does: an unwatched topic costs nothing)."""
+        wanted = self.interest.wanted() & set(self.table)
+        for name in set(self.subs) - wanted:
+            self.destroy_subscription(self.subs.pop(name))
+        for name in wanted - set(self.subs):
+            type_name, qos_key = self.table[name]
+            self.subs[name] = self.create_subscription(message_class(type_name), name,
+                                                       lambda raw, name=name: self._take(name, raw),
+                                                       reader_qos(qos_key), raw=True)
 
-    def _send(self) -> None:
-        while self._running:
-            try:
-                name, raw, stamp = self.queue.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            self.channels[name].log(raw, log_time=stamp)
-            self.sent += 1
+    def _take(self, name: str, raw: bytes) -> None:
+        """Hand the message to the SDK, which never blocks: it queues it per client and drops a slow one's oldest."""
+        self.received[name] += 1
+        self.channels[name].log(bytes(raw), log_time=self.get_clock().now().nanoseconds)
 
     def _log_tf(self) -> None:
         self.tf.log(self.laser_tf, log_time=self.get_clock().now().nanoseconds)
 
     def _diagnostics(self) -> None:
-        dropped = sum(self.dropped.values())
         st = DiagnosticStatus(name="live_view", hardware_id="live_view",
-                              level=DiagnosticStatus.OK if not dropped and not self.backlog.count else DiagnosticStatus.WARN,
+                              level=DiagnosticStatus.OK if not self.backlog.count else DiagnosticStatus.WARN,
                               message=f"ws://127.0.0.1:{self.port}")
-        st.values = [KeyValue(key="received", value=str(sum(self.received.values()))),
-                     KeyValue(key="sent", value=str(self.sent)),
-                     KeyValue(key="queue_dropped", value=str(dropped)),
+        st.values = [KeyValue(key="forwarded", value=str(sum(self.received.values()))),
+                     KeyValue(key="topics_watched", value=str(len(self.subs))),
                      KeyValue(key="client_backlog_full", value=str(self.backlog.count))]
-        st.values += [KeyValue(key=f"dropped {t}", value=str(n)) for t, n in self.dropped.items() if n]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
@@ -141,8 +156,6 @@ class LiveView(Node):
         """Stop sending and the server. The SDK's stop waits for every client to take its close frame, which a viewer
         that never reads never does: it gets STOP_TIMEOUT, then the process ends without it (nothing is lost: the
         bridge holds no data of its own)."""
-        self._running = False
-        self.sender.join(timeout=2.0)
         stopping = threading.Thread(target=self.server.stop, name="live-view-stop", daemon=True)
         stopping.start()
         stopping.join(timeout=STOP_TIMEOUT)
@@ -174,6 +187,7 @@ def main(argv=None) -> int:
     ap.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port (default {DEFAULT_PORT}; 0: any free)")
     ap.add_argument("--url-file", type=Path, default=None, help="write the URL here once the server listens")
     args = ap.parse_args(argv)
+    os.nice(NICE)       # a viewer yields the CPU to the graph it shows (the lead dropped scans beside it at nice 0)
     scenario = load_scenario(args.scenario)
     if args.barrels:
         scenario = scenario.with_barrel_count(args.barrels)
@@ -197,7 +211,7 @@ def main(argv=None) -> int:
             tmp.write_text(url + "\n")
             tmp.replace(args.url_file)
         try:
-            spin_until_signalled(view, stop)
+            spin_until_signalled(view, stop, executor_class=EventsExecutor)
         finally:
             view.close()
             view.destroy_node()

@@ -10,10 +10,14 @@ from .msgtypes import message_class
 
 def _qos_for(conn):
     from rsb_common.ros_adapter import qos_profile
-    # The bag records the publisher's offered QoS; best effort topics stay best effort.
+    # The bag records the publisher's offered QoS; best effort topics stay best effort, latched ones latched.
     profiles = getattr(conn.ext, "offered_qos_profiles", None) or []
     best_effort = any(getattr(q, "reliability", None) is not None and q.reliability.name == "BEST_EFFORT"
                       for q in profiles)
+    latched = any(getattr(q, "durability", None) is not None and q.durability.name == "TRANSIENT_LOCAL"
+                  for q in profiles)
+    if latched:      # as recorded: a transient-local reader (the live view's, an operator's) matches only this
+        return qos_profile("latched")
     return qos_profile("sensor" if best_effort else "reliable", depth=100)
 
 

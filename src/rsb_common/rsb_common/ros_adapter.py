@@ -101,11 +101,12 @@ class StopSignals:
             signal.signal(s, h)
 
 
-def spin_until_signalled(node, stop: StopSignals, period: float = 0.1) -> None:
-    """Spin `node` until `stop` has heard a signal or the node's context shuts down."""
+def spin_until_signalled(node, stop: StopSignals, period: float = 0.1, executor_class=None) -> None:
+    """Spin `node` until `stop` has heard a signal or the node's context shuts down (on a SingleThreadedExecutor unless
+    another executor class is given)."""
     from rclpy.executors import SingleThreadedExecutor
 
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = (executor_class or SingleThreadedExecutor)(context=node.context)
     executor.add_node(node)
     try:
         while not stop.heard and node.context.ok():

@@ -138,7 +138,7 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
                       "(radio_stream)", "reliable", 4.0),
             TopicSpec(barrel_topic(i, "odom"), "nav_msgs/msg/Odometry", f"barrel_{i}", "lead_node",
                       "10 Hz dead-reckoned pose in the barrel's odom frame (REP-105: continuous, never reset; "
-                      "the map-frame pose is in BarrelStatus); the lead reads it best effort (radio_stream)", "reliable", 10.0),
+                      "the map-frame pose is in BarrelStatus) and its twist; the lead reads it best effort (radio_stream)", "reliable", 10.0),
             TopicSpec(barrel_topic(i, "wheel_cmd"), "rsb_msgs/msg/WheelCommand", f"barrel_{i}", "sim_node",
                       "20 Hz (control cycle 0.05 s)", "reliable", 20.0),
             TopicSpec(barrel_topic(i, "wheel_state"), "rsb_msgs/msg/WheelState", "sim_node", f"barrel_{i}",

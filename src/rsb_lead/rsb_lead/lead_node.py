@@ -573,6 +573,14 @@ class LeadNode(Node):
                 m.pose.orientation.w = 1.0
                 m.points = [Point(x=float(x), y=float(y)) for x, y in b.path.table_xy[::10]]
                 arr.markers.append(m)
+            for i, (x, y) in d.plan.targets.items():
+                t = Marker(ns="targets", id=i, type=Marker.CYLINDER, action=Marker.ADD)
+                t.header.stamp, t.header.frame_id = stamp, topics.MAP_FRAME
+                t.pose.position.x, t.pose.position.y = float(x), float(y)
+                t.pose.orientation.w = 1.0
+                t.scale.x = t.scale.y = 2 * self.scenario.robot.radius
+                t.scale.z, t.color.g, t.color.b, t.color.a = 0.02, 0.8, 1.0, 0.5
+                arr.markers.append(t)
         for i, tr in d.tracks.items():
             if tr.fix is None:
                 continue
