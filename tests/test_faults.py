@@ -154,6 +154,7 @@ def test_a_drive_fault_mid_move_stops_the_team_within_one_period(tmp_path, ros_d
 
 
 FLOOD_HZ = 1000.0
+FLOOD_POOL = 4000       # distinct sealed messages, cycled (a multiple of 4 and of the publishers' count)
 FLOOD_S = 30.0
 FLOOD_PREFIXES = ("", topics.RADIO_PREFIX)     # straight to the barrels, and through the radio model
 
@@ -191,6 +192,13 @@ def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
         c = BarrelCommand(barrel_id=i, seq=seq, mode=seq % 256, duration=math.nan)
         c.waypoint.x, c.measured_pose.y = math.inf, -math.nan
         return seal_command(c)
+    # Sealed before the flood: sealing in the loop (HMAC and CRC in Python) held a loaded 2-core machine's flood to
+    # 572 Hz; publishing is what the attack is about. Replays are the lead's own commands as they are overheard.
+    pool = {n: (seal_heartbeat(Heartbeat(session=2**63 + n, counter=n, run_enable=bool(n % 8)), os.urandom(32))
+                if n % 4 == 0 else forged(1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES), 4_000_000_000 + n)
+                if n % 4 == 1 else malformed(1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES), n) if n % 4 == 2
+                else forged(1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES), n))
+            for n in range(FLOOD_POOL)}
     t0, n = time.monotonic(), 0
     try:
         while not stop.is_set() and time.monotonic() - t0 < FLOOD_S:
@@ -198,14 +206,11 @@ def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
                 n += 1
                 kind = n % 4
                 if kind == 0:
-                    hb_pub.publish(seal_heartbeat(Heartbeat(session=2**63 + n, counter=n, run_enable=bool(n % 8)),
-                                                  os.urandom(32)))
+                    hb_pub.publish(pool[n % FLOOD_POOL])
                     counts["heartbeats"] += 1
                     continue
                 pub = cmd_pubs[n % len(cmd_pubs)]
-                i = 1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES)
-                msg = (forged(i, 4_000_000_000 + n) if kind == 1 else malformed(i, n) if kind == 2
-                       else heard[n % len(heard)] if heard else forged(i, n))    # replays of the lead's own
+                msg = heard[n % len(heard)] if kind == 3 and heard else pool[n % FLOOD_POOL]   # replays of the lead's
                 pub.publish(msg)
                 counts["commands"] += 1
             ex.spin_once(timeout_sec=0.0)
