@@ -222,11 +222,21 @@ def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
         rclpy.try_shutdown(context=ctx)
 
 
+def _flood_process(domain_id: int, key_file: str, stop, out) -> None:
+    """_flood in a process of its own (a thread shared the test's interpreter lock with the Operator's executor, and
+    the flood fell short of its rate on a loaded machine); its counts come back on `out`."""
+    counts = {"commands": 0, "heartbeats": 0}
+    try:
+        _flood(domain_id, key_file, stop, counts)
+    finally:
+        out.put(counts)
+
+
 def test_a_rogue_flood_during_a_deployment_moves_nothing_and_the_deployment_completes(tmp_path, ros_domain):
     """A rogue node floods forged (the public CRC, a guessed key), replayed (the lead's own, overheard) and malformed
     commands and forged heartbeats at 1 kHz for 30 s, from the identification on; the legitimate deployment still
     completes, every barrel counts the attack, and no barrel ever accepts a seq the lead did not send."""
-    import threading
+    import multiprocessing
 
     from rsb_common.integrity import command_authentic, load_key
     from rsb_msgs.msg import SimEvent
@@ -236,8 +246,9 @@ def test_a_rogue_flood_during_a_deployment_moves_nothing_and_the_deployment_comp
     info = wait_for_json(bag.parent / "bag.logs" / "run.json", proc)
     assert info, proc.communicate()
     op = Operator(info["domain_id"], BARRELS, proc, bag.parent / "bag.logs")
-    stop, counts = threading.Event(), {"commands": 0, "heartbeats": 0}
-    rogue = threading.Thread(target=_flood, args=(info["domain_id"], info["key_file"], stop, counts), daemon=True)
+    mp = multiprocessing.get_context("spawn")          # a fresh interpreter: no rclpy state forked from this one
+    stop, out = mp.Event(), mp.Queue()
+    rogue = mp.Process(target=_flood_process, args=(info["domain_id"], info["key_file"], stop, out), daemon=True)
     try:
         assert op.spin_until(lambda: op.state is not None and op.state.phase == LeadState.PHASE_IDENTIFY)
         rogue.start()
@@ -246,6 +257,7 @@ def test_a_rogue_flood_during_a_deployment_moves_nothing_and_the_deployment_comp
         assert op.spin_until(ended), op.state.phase
         state = op.state
         stop.set()
+        counts = out.get(timeout=60)
         rogue.join(timeout=60)
         statuses = dict(op.status)
     finally:
