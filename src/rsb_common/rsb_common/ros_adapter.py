@@ -175,11 +175,13 @@ def run_node(make_node, args=None, name: str = "rsb") -> int:
                           file=sys.stderr, flush=True)
             except Exception as exc:  # noqa: BLE001 - best effort at exit
                 print(f"[{name}] flush at exit failed: {exc}", file=sys.stderr, flush=True)
+            print(f"[{name}] flushed in {time.monotonic() - t0:.2f} s; destroying the node", file=sys.stderr, flush=True)
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - best effort at exit
                 pass
         t1 = time.monotonic()
+        print(f"[{name}] node destroyed; shutting rclpy down", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         print(f"[{name}] stopped: flushed and destroyed in {t1 - t0:.2f} s, rclpy shut down in {time.monotonic() - t1:.2f} s",
               file=sys.stderr, flush=True)
