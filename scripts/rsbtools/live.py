@@ -165,6 +165,15 @@ class LiveView(Node):
         logging.getLogger("foxglove").removeHandler(self.backlog)
 
 
+def command(scenario, port: int, url_file: Path, *, barrels: int | None = None, bag: Path | None = None,
+            no_radio_model: bool = False) -> list:
+    """The bridge's argv, for rsb run (the run's topics) and rsb play (the bag's)."""
+    from . import paths
+    return [paths.VENV_PYTHON, "-m", "rsbtools.live", "--scenario", scenario, "--port", port, "--url-file", url_file,
+            *(["--barrels", barrels] if barrels else []), *(["--bag", bag] if bag is not None else []),
+            *(["--no-radio-model"] if no_radio_model else [])]
+
+
 def topics_of_bag(bag: Path) -> list[tuple[str, str, str]]:
     """(topic, type, QOS key) of every topic in a bag: latched where its publisher offered transient local."""
     from .bag import open_reader

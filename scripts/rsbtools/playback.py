@@ -77,7 +77,7 @@ def start_live_view(bag: Path, scenario: str | None, port: int, env: dict, log_d
     """The live view bridge (rsbtools.live) serving the bag's topics; returns its Child once it listens."""
     import json
 
-    from . import paths
+    from .live import NODE_NAME, command
     from .procs import Child
     from .runner import RunError, live_port
     try:
@@ -92,8 +92,7 @@ def start_live_view(bag: Path, scenario: str | None, port: int, env: dict, log_d
     log_dir.mkdir(parents=True, exist_ok=True)
     url_file = log_dir / "live_view.url"
     url_file.unlink(missing_ok=True)
-    child = Child("rsb_live_view", [paths.VENV_PYTHON, "-m", "rsbtools.live", "--scenario", scenario, "--bag", bag,
-                                    "--port", port, "--url-file", url_file], env, log_dir)
+    child = Child(NODE_NAME, command(scenario, port, url_file, bag=bag), env, log_dir)
     deadline = time.monotonic() + timeout
     while not url_file.exists():
         if not child.alive or time.monotonic() > deadline:

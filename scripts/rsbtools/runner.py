@@ -177,10 +177,9 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
                               "--scenario", scen, "--barrels", n, "--storage", cfg.storage,
                               *(["--no-radio-model"] if cfg.hosts else [])])]
     if cfg.live_port is not None:
-        from .live import NODE_NAME
-        cmds.append((NODE_NAME, [paths.VENV_PYTHON, "-m", "rsbtools.live", "--scenario", scen, "--barrels", n,
-                                 "--port", cfg.live_port, "--url-file", cfg.live_url_file,
-                                 *(["--no-radio-model"] if cfg.hosts else [])]))
+        from .live import NODE_NAME, command
+        cmds.append((NODE_NAME, command(scen, cfg.live_port, cfg.live_url_file, barrels=n,
+                                        no_radio_model=bool(cfg.hosts))))
     barrel_yaml = paths.SRC / "rsb_barrel" / "config" / "barrel.yaml"
     if cfg.fleet:
         ids = ",".join(str(i) for i in cfg.barrel_ids)
