@@ -50,8 +50,8 @@ def analyze(bag: Path, scenario_path: Path | None = None) -> dict:
     if not run["truth"]:
         raise ValueError(f"{bag}: no /sim/ground_truth messages")
     if scenario_path is None:                          # the one the run recorded
-        logs = Path(str(bag) + ".logs") / "run.json"
-        recorded = json.loads(logs.read_text()).get("scenario") if logs.exists() else None
+        from .bag import recorded_scenario
+        recorded = recorded_scenario(bag)
         scenario_path = Path(recorded) if recorded else None
     plan = run["plan"]
     if plan is None:

@@ -22,6 +22,13 @@ def msg_dir() -> Path:
     return installed if installed.is_dir() else paths.MSG_PACKAGE / "msg"
 
 
+def recorded_scenario(bag: Path) -> str | None:
+    """The scenario path the run of this bag recorded in its run.json (None without one)."""
+    import json
+    run_json = Path(str(bag) + ".logs") / "run.json"
+    return json.loads(run_json.read_text()).get("scenario") if run_json.exists() else None
+
+
 def rsb_types() -> dict:
     """rosbags type definitions of every rsb_msgs message, parsed from its .msg file."""
     types = {}

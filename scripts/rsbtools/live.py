@@ -38,6 +38,7 @@ from .bag import typestore
 from .msgtypes import message_class
 
 NODE_NAME = "rsb_live_view"
+URL_FILE = "live_view.url"   # in the run's log folder: written once the server listens
 DEFAULT_PORT = 8765          # Foxglove's default WebSocket port
 BACKLOG = 1024               # messages the SDK buffers per client before it drops that client's oldest
 TF_PERIOD = 1.0              # s wall: the laser's transform again, for viewers that joined since

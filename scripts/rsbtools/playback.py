@@ -66,31 +66,29 @@ def play(bag: Path, rate: float = 1.0, topics_filter=None, log=print, context=No
     return counts
 
 
-def view_topic(bag: Path) -> str:
-    """The topic whose match tells that the live view has subscribed: the clock, else the bag's first topic."""
+def view_topic(bag: Path) -> str | None:
+    """The topic whose match tells that the live view is up: /clock, which it always reads for its sim time (every
+    other topic only while a viewer watches it); None when the bag has no clock."""
     with open_reader(bag) as reader:
-        names = sorted({c.topic for c in reader.connections})
-    return "/clock" if "/clock" in names else names[0]
+        return "/clock" if any(c.topic == "/clock" for c in reader.connections) else None
 
 
 def start_live_view(bag: Path, scenario: str | None, port: int, env: dict, log_dir: Path, timeout: float = 30.0):
     """The live view bridge (rsbtools.live) serving the bag's topics; returns its Child once it listens."""
-    import json
-
-    from .live import NODE_NAME, command
+    from .live import NODE_NAME, URL_FILE, command
     from .procs import Child
     from .runner import RunError, live_port
     try:
         port = live_port(port)
     except RunError as exc:
         raise ValueError(str(exc)) from None
-    if scenario is None:                      # the one the run recorded
-        run_json = Path(str(bag) + ".logs") / "run.json"
-        scenario = json.loads(run_json.read_text()).get("scenario") if run_json.exists() else None
+    if scenario is None:
+        from .bag import recorded_scenario
+        scenario = recorded_scenario(bag)
         if not scenario:
-            raise ValueError(f"--live: {run_json} names no scenario; give --scenario")
+            raise ValueError(f"--live: {bag}.logs/run.json names no scenario; give --scenario")
     log_dir.mkdir(parents=True, exist_ok=True)
-    url_file = log_dir / "live_view.url"
+    url_file = log_dir / URL_FILE
     url_file.unlink(missing_ok=True)
     child = Child(NODE_NAME, command(scenario, port, url_file, bag=bag), env, log_dir)
     deadline = time.monotonic() + timeout
@@ -127,7 +125,7 @@ def main_play(args) -> int:
         wait_for = list(args.wait_for)
         if getattr(args, "live", False):
             view = start_live_view(bag, args.scenario, args.port, env, log_dir)
-            wait_for.append(view_topic(bag))
+            wait_for += [t for t in (view_topic(bag),) if t]
         counts = play(bag, args.rate, delay=args.delay, wait_for=wait_for)
     except KeyboardInterrupt:
         return 130

@@ -56,7 +56,8 @@ class RunConfig:
 
     @property
     def live_url_file(self) -> Path:
-        return self.log_dir / "live_view.url"
+        from .live import URL_FILE
+        return self.log_dir / URL_FILE
 
     @property
     def key_file(self) -> Path:
