@@ -11,12 +11,15 @@ import json
 import math
 import os
 import signal
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rsb_common import topics
 from rsb_msgs.msg import BarrelStatus, LeadState
+from rsbtools.procs import session_pids
 
 from runhelpers import Operator, bag_messages, report, start_run, wait_for_json
 
@@ -49,6 +52,12 @@ def test_lead_killed_mid_move_every_barrel_stops(tmp_path, ros_domain):
         assert op.spin_until(tripped, 60), {i: (s.state, s.fault_flags) for i, s in op.status.items()}
         t_trip = max(_stamp(s.header) for s in op.status.values())
         assert op.spin_until(lambda: min(_stamp(s.header) for s in op.status.values()) > t_trip + 4.0, 60)
+        # nothing of the lead lives on: its planner worker and the forkserver (its session) end with it
+        lead_sid = info["pids"]["lead_node"]
+        deadline = time.monotonic() + 10.0
+        while session_pids(lead_sid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not session_pids(lead_sid), [Path(f"/proc/{p}/cmdline").read_bytes()[:120] for p in session_pids(lead_sid)]
     finally:
         op.close()
         proc.send_signal(signal.SIGINT)

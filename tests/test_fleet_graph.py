@@ -1,8 +1,9 @@
 """A generated 20-barrel lane closure through the real graph: `rsb run --fleet` (sim, lead, the recorder and one
 barrel_fleet process holding the 20 barrel controllers) completes with no contact, no barrel out of the work
 area, the safety distance kept, every final fix within the lead's 5-cm tolerance and every true final error within
-7 cm (the tolerance plus 2 cm of localization error at up to 13 m from the laser), and the 20 Hz control cycle held
-(no lock-step timeout: the simulator never waited 2 s for a barrel's answer)."""
+7 cm (the tolerance plus 2 cm of localization error at up to 13 m from the laser), the 20 Hz control cycle held
+(no lock-step timeout: the simulator never waited 2 s for a barrel's answer), and every command received is in
+the fleet's command-latency diagnostics."""
 from __future__ import annotations
 
 import json
@@ -45,6 +46,17 @@ def test_twenty_barrel_closure_through_the_graph(tmp_path):
     timeouts = [int(kv.value) for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status
                 if st.name == "sim" for kv in st.values if kv.key == "lockstep_timeouts"]
     assert timeouts and timeouts[-1] == 0, timeouts[-5:]
+    # every command the barrels received is in the fleet's latency log (its /diagnostics at 1 Hz)
+    from rsb_barrel.barrel_node import END_TO_END, LAST_HOP
+    latency = [(d.header.stamp.sec + d.header.stamp.nanosec * 1e-9, {kv.key: kv.value for kv in st.values})
+               for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status if st.name == "barrel_fleet"]
+    t_last, last = latency[-1]
+    delivered = sum(1 for topic, _, m in bag_messages(bag, "/barrel_") if topic.endswith("/command")
+                    and m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 < t_last - 0.5)
+    assert int(last[f"{END_TO_END}_count"]) >= delivered > 0, (last, delivered)
+    assert int(last[f"{LAST_HOP}_count"]) == int(last[f"{END_TO_END}_count"]), last
+    print(f"command latency: sim {last[f'{END_TO_END}_p50_ms']} / {last[f'{END_TO_END}_p99_ms']} ms (p50 / p99), "
+          f"last hop {last[f'{LAST_HOP}_p50_ms']} / {last[f'{LAST_HOP}_p99_ms']} ms wall")
     counts = {}
     for topic, _, _ in bag_messages(bag, "/barrel_"):
         if topic.endswith("/wheel_cmd"):

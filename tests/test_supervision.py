@@ -156,3 +156,24 @@ def test_sigterm_to_supervisor_is_an_orderly_stop(tmp_path, sig):
     assert proc.returncode == 130 and "interrupted by SIGTERM" in err
     assert pids_alive(info["pids"].values()) == []
     assert (bag / "metadata.yaml").exists()
+
+
+def test_session_cpu_counts_a_busy_child_and_its_own_child():
+    """rsb run's CPU per process: a child's session, its helpers included (the lead's planner worker)."""
+    import subprocess
+
+    from rsbtools.procs import session_cpu_seconds
+    busy = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.6: pass\ntime.sleep(30)"
+    code = f"import subprocess, sys\nsubprocess.Popen([sys.executable, '-c', {busy!r}])\nexec({busy!r})"
+    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True)
+    try:
+        deadline = time.monotonic() + 20
+        cpu = 0.0
+        while time.monotonic() < deadline and cpu < 1.1:
+            time.sleep(0.2)
+            cpu = session_cpu_seconds([proc.pid])[proc.pid]
+        assert 1.1 <= cpu < 2.5, cpu          # 0.6 s each in the child and its child, and start-up
+        assert session_cpu_seconds([proc.pid + 10**7]) == {proc.pid + 10**7: 0.0}
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()

@@ -102,4 +102,9 @@ def bench_plan(args) -> int:
     return bp.bench_plan(args)
 
 
-BENCHES = {"sim": bench_sim, "localization": bench_localization, "plan": bench_plan}
+def bench_fleet(args) -> int:
+    from . import bench_fleet as bf
+    return bf.bench_fleet(args)
+
+
+BENCHES = {"sim": bench_sim, "localization": bench_localization, "plan": bench_plan, "fleet": bench_fleet}

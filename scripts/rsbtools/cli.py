@@ -9,7 +9,7 @@ import time
 from . import paths
 
 EXPERIMENT_NAMES = ("rootlocus", "odometry", "response", "repeat")   # keys of experiments.EXPERIMENTS (a test keeps them equal)
-BENCH_NAMES = ("sim", "localization", "plan")          # keys of bench.BENCHES
+BENCH_NAMES = ("sim", "localization", "plan", "fleet")          # keys of bench.BENCHES
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -149,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
         c.add_argument("--json", default=None, help="write the figures to this JSON file")
         if name == "bench":
             c.add_argument("--sizes", type=int, nargs="+", default=None,
-                           help="plan: team sizes N (default 5 10 20 50 100)")
+                           help="plan: team sizes N (default 5 10 20 50 100); fleet: barrels N (default 5 20 40)")
         if name == "experiment":
             c.add_argument("--runs", type=int, default=100, help="repeat: number of runs (default 100)")
             c.add_argument("--scheme", default=None,

@@ -72,6 +72,39 @@ class Child:
             return ""
 
 
+_TICK = os.sysconf("SC_CLK_TCK")
+
+
+def _stats():
+    """(pid, fields after the command name) of every live process."""
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/stat") as f:
+                stat = f.read()
+        except OSError:             # ended meanwhile
+            continue
+        yield int(entry.name), stat[stat.rfind(")") + 2:].split()
+
+
+def session_pids(session: int) -> list[int]:
+    """The live processes of this session, zombies excluded."""
+    return [pid for pid, rest in _stats() if int(rest[3]) == session and rest[0] != "Z"]
+
+
+def session_cpu_seconds(sessions) -> dict:
+    """CPU seconds (user + system, with reaped children's) of every live process in each of these sessions: a
+    child started by Child leads its own session, so this counts its helpers (the planner's workers) too."""
+    want = set(sessions)
+    out = dict.fromkeys(want, 0.0)
+    for _, rest in _stats():
+        sid = int(rest[3])
+        if sid in want:
+            out[sid] += sum(int(v) for v in rest[11:15]) / _TICK
+    return out
+
+
 def stop_all(children, sigint_wait=5.0, sigterm_wait=3.0) -> dict:
     """Stop these children together: SIGINT, then SIGTERM, then SIGKILL, each by PID.
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -121,7 +122,8 @@ def main(argv=None) -> int:
     with StopSignals() as stop:
         rec = Recorder(args.bag, topics.topic_table(scenario.barrel_ids(), simulated_radio=not args.no_radio_model), args.storage)
         try:
-            spin_until_signalled(rec, stop)  # a signal never cuts a bag write off halfway
+            # a signal never cuts a bag write off halfway; the EventsExecutor takes about half the CPU per message
+            spin_until_signalled(rec, stop, executor_class=EventsExecutor)
             late = rec.drain()
             if late:
                 print(f"drained {late} queued messages after the stop signal", flush=True)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import paths, rosenv
-from .procs import Child, stop_all
+from .procs import Child, session_cpu_seconds, stop_all
 from .recorder import DRAIN_LIMIT, READY_SERVICE
 from .runend import ABSOLUTE_LIMIT_S, RunEnd
 
@@ -77,6 +77,8 @@ class RunResult:
     pids: dict = field(default_factory=dict)
     deployment: dict | None = None   # the lead's last /lead/state
     ended_by: str = ""               # why the run ended (RunEnd.why)
+    cpu: dict = field(default_factory=dict)   # name -> CPU (cores: 1.0 = one core) while sim time ran
+    real_time_factor: float | None = None     # sim time / wall time while sim time ran
 
 
 def _writable_dir_for(path: Path) -> Path | None:
@@ -236,6 +238,7 @@ class Supervisor:
         self.sim_t = 0.0
         self.t0 = time.monotonic()
         self.t_start = None              # wall time sim time started
+        self._cpu0 = {}                  # session (child pid) -> CPU seconds when sim time started
         self.died = {}                   # --keep-going: name -> {code, sim_time, wall_s} of nodes that died
         self.result: RunResult | None = None
 
@@ -287,6 +290,9 @@ class Supervisor:
         def on_clock(msg):
             self.clock["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
             self.clock["wall"] = time.monotonic()
+            if self.clock["t"] > 0 and "first" not in self.clock:    # sim time started: CPU counts from here
+                self.clock["first"] = (self.clock["t"], self.clock["wall"])
+                self._cpu0 = session_cpu_seconds(c.pid for c in self.children)
 
         def on_state(msg):
             self.lead_state["doc"] = state_summary(msg)
@@ -402,6 +408,13 @@ class Supervisor:
         self.result.deployment = self.lead_state["doc"]
         self.result.ended_by = end.why()
         self.sim_t = clock["t"]
+        if "first" in clock:
+            cpu1 = session_cpu_seconds(c.pid for c in self.children)
+            t0, wall0 = clock["first"]
+            wall = clock["wall"] - wall0
+            if wall > 0:
+                self.result.cpu = {c.name: (cpu1[c.pid] - self._cpu0[c.pid]) / wall for c in self.children}
+                self.result.real_time_factor = (clock["t"] - t0) / wall
         self.log(f"[rsb run] reached {self.sim_t:.2f} s sim time in {time.monotonic() - self.t_start:.1f} s wall "
                  f"({self.result.ended_by}); stopping")
         self.executor.shutdown()
@@ -475,6 +488,9 @@ def format_result(r: RunResult) -> str:
     return (f"run:       {r.config.scenario_name} ({r.config.scenario_path.name}), barrels {r.config.barrel_ids}\n"
             f"domain:    {r.domain_id}\n"
             f"sim time:  {r.sim_s:.2f} s in {r.wall_s:.1f} s wall (including start-up and shutdown)\n"
+            + (f"real time: {r.real_time_factor:.2f}x while sim time ran; CPU (cores) "
+               + ", ".join(f"{n} {c:.2f}" for n, c in sorted(r.cpu.items())) + "\n"
+               if r.real_time_factor is not None else "") +
             f"stopped:   {ended}\n"
             f"logs:      {r.config.log_dir}")
 

@@ -20,6 +20,7 @@
     status_rate: 4.0              # Hz, periodic BarrelStatus (also sent on every command); with the lead's
                                   # link_timeout it sets the false link-loss rate (rsbtools.heartbeat_budget)
     odom_rate: 10.0               # Hz, dead-reckoned nav_msgs/Odometry
+    diagnostics_rate: 1.0         # Hz, /diagnostics: this process's command latency (median, p99, max in ms)
     wheel_radius: 0.10            # m, the controller's model of the wheels
     track_width: 0.40             # m
     max_segment_duration: 60.0    # s, longest MOVE/TURN_IN_PLACE segment accepted

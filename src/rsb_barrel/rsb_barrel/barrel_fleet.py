@@ -11,7 +11,7 @@ from rclpy.node import Node
 
 from rsb_common.ros_adapter import ParameterInvalid, run_node
 
-from .barrel_node import BarrelPorts, barrel_params, check_barrel_id, create_timers, radio_key
+from .barrel_node import BarrelPorts, LatencyLog, barrel_params, check_barrel_id, create_timers, radio_key
 
 
 class BarrelFleet(Node):
@@ -22,11 +22,14 @@ class BarrelFleet(Node):
         if len(set(ids)) != len(ids):
             raise ParameterInvalid(f"barrel_ids has duplicates: {ids}")
         key = radio_key(self, p["key_file"])
-        self.ports = [BarrelPorts(self, i, p, key) for i in ids]
+        latency = LatencyLog()      # one log for the process: its diagnostics summarise every barrel's commands
+        self.ports = [BarrelPorts(self, i, p, key, latency) for i in ids]
         create_timers(self, p, self.ports)
         self.get_logger().info(f"{len(ids)} barrels up in one process ({ids[0]}..{ids[-1]}): {p['scheme']} scheme, "
                                f"control {1 / p['control_period']:.0f} Hz, heartbeat timeout {p['heartbeat_timeout']} s")
 
 
 def main(args=None) -> int:
+    # Not on rclpy's EventsExecutor (half the cost per callback): in Jazzy it fails on sim-time timers
+    # ("SystemError: null argument to internal routine" in spin_once, seen 2026-12-21).
     return run_node(BarrelFleet, args, name="barrel_fleet")

@@ -7,6 +7,9 @@ barrel's own frame without a lead fix.
 """
 from __future__ import annotations
 
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
@@ -26,6 +29,7 @@ from rsb_common.scenario import RobotParams
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, WheelCommand, WheelState
 
 from .command_check import CommandLimits
+from .command_latency import LatencyLog
 from .dead_reckoning import odometry_twist
 from .local_controller import PARAMETERS, ControllerConfig, LocalController
 from .radio_guard import RadioGuard
@@ -40,7 +44,12 @@ DEFAULTS = {
     "heartbeat_timeout": 0.5, "wheel_state_timeout": 0.5, "status_rate": 4.0, "odom_rate": 10.0,
     "wheel_radius": 0.10, "track_width": RobotParams.track_width, "max_segment_duration": 60.0,
     "max_segment_distance": 3.0, "discrepancy_threshold": 0.5, "catch_up_limit": 1.0, "key_file": "",
+    "diagnostics_rate": 1.0,
 }
+# Latency kinds in the LatencyLog and /diagnostics: END_TO_END on sim time, from the lead's stamp to this
+# barrel's callback (through the simulated radio, if any); LAST_HOP on the wall clock, from the DDS writer's
+# source timestamp (the lead, or the sim's radio relay) to the callback.
+END_TO_END, LAST_HOP = "command_latency_sim", "command_latency_last_hop_wall"
 
 
 def barrel_params(node: Node, extra: dict) -> dict:
@@ -48,7 +57,7 @@ def barrel_params(node: Node, extra: dict) -> dict:
     p = declare_params(node, {**extra, **DEFAULTS})
     require_positive(p, ("control_period", "heartbeat_timeout", "wheel_state_timeout", "status_rate", "odom_rate",
                          "wheel_radius", "track_width", "max_segment_duration", "max_segment_distance",
-                         "discrepancy_threshold"))
+                         "discrepancy_threshold", "diagnostics_rate"))
     if min(p["hold_deadband"], p["tracking.k_x"], p["tracking.k_y"], p["tracking.k_psi"]) < 0:
         raise ParameterInvalid("hold_deadband and the tracking.* gains must be >= 0")
     return p
@@ -76,8 +85,9 @@ def check_barrel_id(i: int) -> int:
 class BarrelPorts:
     """One barrel's LocalController and its topics on a node: the barrel's inputs in, its outputs out."""
 
-    def __init__(self, node: Node, i: int, p: dict, key: bytes | None):
+    def __init__(self, node: Node, i: int, p: dict, key: bytes | None, latency: LatencyLog | None = None):
         self.node, self.barrel_id = node, i
+        self.latency = latency if latency is not None else LatencyLog()
         self.key = key
         self._odom_prev = None           # (t, pose) of the last odometry published: its twist is taken since then
         self.guard = RadioGuard(key)
@@ -123,8 +133,14 @@ class BarrelPorts:
         if msg.barrel_id == self.barrel_id:
             self.ctl.on_wheels(self._now(), msg.left_angle, msg.right_angle)
 
-    def _on_command(self, cmd: BarrelCommand) -> None:
-        verdict = self.guard.deliver_command(self.ctl, self._now(), cmd)
+    def _on_command(self, cmd: BarrelCommand, info: dict) -> None:
+        """A command from the radio; info: rclpy's MessageInfo (two parameters: rclpy passes it)."""
+        now = self._now()
+        if info.get("source_timestamp"):
+            self.latency.add(LAST_HOP, (time.time_ns() - info["source_timestamp"]) * 1e-9)
+        if now > 0.0:
+            self.latency.add(END_TO_END, now - (cmd.header.stamp.sec + cmd.header.stamp.nanosec * 1e-9))
+        verdict = self.guard.deliver_command(self.ctl, now, cmd)
         self._report()
         if verdict.accepted or verdict.reason not in (BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_NO_KEY):
             self.publish_status()       # an immediate answer; a forgery is only counted, in the periodic status
@@ -174,6 +190,21 @@ def create_timers(node: Node, p: dict, ports: list) -> None:
     node.create_timer(p["control_period"], lambda: [b.control() for b in ports])
     node.create_timer(1.0 / p["status_rate"], lambda: [b.publish_status() for b in ports])
     node.create_timer(1.0 / p["odom_rate"], lambda: [b.publish_odom() for b in ports])
+    diag = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos_profile("reliable"))
+    node.create_timer(1.0 / p["diagnostics_rate"], lambda: diag.publish(latency_diagnostics(node, ports[0].latency)))
+
+
+def latency_diagnostics(node: Node, log: LatencyLog) -> DiagnosticArray:
+    """The node's command latencies as one DiagnosticStatus named after the node (count, p50/p99/max in ms)."""
+    values = []
+    for kind in (END_TO_END, LAST_HOP):
+        values += [KeyValue(key=f"{kind}_{k}", value=f"{v:.3f}" if isinstance(v, float) else str(v))
+                   for k, v in log.summary(kind).items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    arr.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name=node.get_name(), hardware_id=node.get_name(),
+                                   message="command latency", values=values)]
+    return arr
 
 
 class BarrelNode(Node):

@@ -89,9 +89,12 @@ class TopicSpec:
     nominal_hz: float | None = None   # expected message rate at default parameters (None: event driven)
 
 
-def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
+def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int | None = None) -> list[TopicSpec]:
     """Every topic of a run with these barrels, in a stable order (simulated_radio: the lead's
-    commands pass through sim_node's radio model, as in every scripts/rsb run)."""
+    commands pass through sim_node's radio model, as in every scripts/rsb run; barrel_processes: how many
+    processes hold the barrels, one per barrel unless given, each publishing /diagnostics at 1 Hz)."""
+    barrel_ids = list(barrel_ids)
+    diag_sources = 2 + (len(barrel_ids) if barrel_processes is None else barrel_processes)
     table = [
         TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "sim_node", "all nodes (use_sim_time)",
                   "100 Hz sim time (clock_period 0.01 s)", "reliable", 100.0),
@@ -105,8 +108,9 @@ def topic_table(barrel_ids, simulated_radio: bool = True) -> list[TopicSpec]:
                   "on change: contact, work area left/entered, faults", "events", None),
         TopicSpec(HEARTBEAT, "rsb_msgs/msg/Heartbeat", "lead_node", "every barrel_node",
                   "50 Hz (heartbeat_rate)", "heartbeat", 50.0),
-        TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "lead_node, sim_node", "operator",
-                  "1 Hz from each publisher", "reliable", 2.0),
+        TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray",
+                  "lead_node, sim_node, each barrel_node or barrel_fleet", "operator",
+                  "1 Hz from each publisher (barrels: command latency)", "reliable", float(diag_sources)),
         TopicSpec(LEAD_PLAN, "rsb_msgs/msg/Plan", "lead_node", "analysis, operator",
                   "on every new plan: per barrel a nav_msgs/Path stamped t0 + planned time, targets, makespan, "
                   "lower bound, validation", "latched", None),

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -701,9 +702,28 @@ def _worker_ready() -> bool:
     return True
 
 
-def _worker_init() -> None:
+WORKER_ORPHAN_POLL = 0.5  # s: how often the worker checks that its lead still lives
+
+
+def _worker_init(lead_pid: int) -> None:
+    """Niced, and bound to the lead's life: the worker is the forkserver's child, not the lead's, so it outlived
+    a SIGKILLed lead (planning on for minutes); now it exits within WORKER_ORPHAN_POLL of the lead's end."""
     import os
+    import threading
+    import time
     os.nice(WORKER_NICENESS)
+
+    def watch() -> None:
+        while True:
+            try:
+                os.kill(lead_pid, 0)
+            except ProcessLookupError:
+                os._exit(0)
+            except PermissionError:    # the pid was reused by another user's process: the lead is gone
+                os._exit(0)
+            time.sleep(WORKER_ORPHAN_POLL)
+
+    threading.Thread(target=watch, name="lead-watch", daemon=True).start()
 
 
 def _worker_pool() -> ProcessPoolExecutor:
@@ -714,7 +734,7 @@ def _worker_pool() -> ProcessPoolExecutor:
     into the first seconds of a run, when the lead already takes every scan."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces"])
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),))
     pool.submit(_worker_ready).result(timeout=WORKER_START_TIMEOUT)
     return pool
 

@@ -98,7 +98,8 @@ class SimNode(Node):
         self.step_count = 0
         self.running = p["autostart"]
         self._start_requested = time.monotonic()
-        self.wall_origin = None
+        self.wall_origin = None       # pacing origin: moved forward by the wall time lost waiting (not caught up)
+        self.wall_start = None        # wall time sim time started (never moved): the achieved factor counts from it
         self.lockstep = p["lockstep"] or self.rtf == 0
         self.lockstep_steps = round(p["lockstep_period"] / self.dt)
         self.lockstep_timeout = p["lockstep_timeout"]
@@ -239,7 +240,7 @@ class SimNode(Node):
         if self.wall_origin is None:
             if not self._listeners_matched():
                 return
-            self.wall_origin = now
+            self.wall_origin = self.wall_start = now
             self._poll(0.0)
         if self.rtf > 0:
             target_steps = int((now - self.wall_origin) * self.rtf / self.dt)
@@ -327,12 +328,15 @@ class SimNode(Node):
 
     # -- publications -------------------------------------------------------------------------
     def _publish_diagnostics(self, t: float) -> None:
-        wall = time.monotonic() - self.wall_origin if self.wall_origin is not None else 0.0
+        now = time.monotonic()
+        wall = now - self.wall_start if self.wall_start is not None else 0.0
+        lost = self.wall_origin - self.wall_start if self.wall_start is not None else 0.0
         sim = DiagnosticStatus(name="sim", hardware_id="sim_node", level=DiagnosticStatus.OK,
                                message=f"sim time {t:.2f} s")
         if self.lockstep_timeouts or any(self.clipped.values()) or any(self.wrong_id.values()):
             sim.level = DiagnosticStatus.WARN
         sim.values = [KeyValue(key="real_time_factor_achieved", value=f"{t / wall:.2f}" if wall > 0 else "-"),
+                      KeyValue(key="wall_lost_s", value=f"{lost:.2f}"),
                       KeyValue(key="lockstep_timeouts", value=str(self.lockstep_timeouts)),
                       KeyValue(key="contacts", value=str(self.world.contacts)),
                       KeyValue(key="active_faults", value="; ".join(a.text for a in self.faults.active) or "none")]
