@@ -21,9 +21,11 @@ from pathlib import Path
 
 SIZES = (5, 20, 40)
 SEPARATE_MAX_N = 20          # the per-process baseline runs up to this size
-PACKED_SPACING = 0.9         # m, as bench_plan: a closure that does not fit the view at 1.0 m
 SIM_WINDOW_S = 40.0          # s of sim time per run: identification (one barrel at a time, about 5 s each) and,
                              # for small N, the deployment; the control load of every barrel runs throughout
+
+
+from .bench_plan import PACKED_SPACING  # noqa: E402  (m: a closure that does not fit the view at 1.0 m)
 
 
 def scene(n: int) -> dict:

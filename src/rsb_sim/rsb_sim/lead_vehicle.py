@@ -53,6 +53,17 @@ def _finite(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _finite_pose(value, name: str) -> tuple[float, float, float]:
+    """(x, y, yaw) as floats, or ValueError naming the input."""
+    try:
+        x, y, yaw = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be (x m, y m, yaw rad), got {value!r}") from None
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return x, y, yaw
+
+
 @dataclass(frozen=True)
 class LeadVehicleParams:
     """Limits of the lead vehicle and where its laser sits on it."""
@@ -130,12 +141,7 @@ class LeadVehicle:
     """Kinematic lead vehicle on the shoulder line y = const, driven from station to station by drive_to and step."""
 
     def __init__(self, params: LeadVehicleParams, pose0):
-        try:
-            x, y, yaw = (float(v) for v in pose0)
-        except (TypeError, ValueError):
-            raise ValueError(f"pose0 must be (x m, y m, yaw rad), got {pose0!r}") from None
-        if not all(math.isfinite(v) for v in (x, y, yaw)):
-            raise ValueError(f"pose0 must be finite, got {pose0!r}")
+        x, y, yaw = _finite_pose(pose0, "pose0")
         yaw = wrap_angle(yaw)
         if abs(math.sin(yaw)) > ALIGN_TOLERANCE:
             raise ValueError(f"pose0 yaw must lie along the shoulder line (0 or pi rad), got {yaw!r} rad")
@@ -261,12 +267,7 @@ class PoseSource:
 
     def measure(self, true_pose) -> tuple[float, float, float]:
         """Reported (x m, y m, yaw rad) for the true pose; the drift advances over the displacement since the last call."""
-        try:
-            x, y, yaw = (float(v) for v in true_pose)
-        except (TypeError, ValueError):
-            raise ValueError(f"true_pose must be (x m, y m, yaw rad), got {true_pose!r}") from None
-        if not all(math.isfinite(v) for v in (x, y, yaw)):
-            raise ValueError(f"true_pose must be finite, got {true_pose!r}")
+        x, y, yaw = _finite_pose(true_pose, "true_pose")
         p = self.params
         z = self.rng.standard_normal(5)              # always five draws: the sequence does not depend on the motion
         xy = np.array([x, y])
