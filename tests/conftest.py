@@ -50,3 +50,46 @@ def rsb(*args, timeout=300, check=False, **kw) -> subprocess.CompletedProcess:
 def pids_alive(pids) -> list[int]:
     return [p for p in pids if Path(f"/proc/{p}").exists() and
             "zombie" not in Path(f"/proc/{p}/status").read_text().lower()]
+
+
+GRAPH_MARKERS = ("sim_node", "lead_node", "barrel_node", "barrel_fleet", "rsbtools.recorder", "radio_link",
+                 "rsbtools.live", "multiprocessing.forkserver", "multiprocessing.spawn", "scripts/rsb")
+LEAK_GRACE_S = 10.0
+
+
+def graph_processes() -> dict[int, str]:
+    """Every live process of the product or the test tools on this machine (not this pytest): pid -> command line."""
+    found = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+            zombie = "zombie" in (d / "status").read_text().lower()
+        except OSError:
+            continue
+        if cmd and not zombie and any(m in cmd for m in GRAPH_MARKERS):
+            found[int(d.name)] = cmd
+    return found
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_leftover_processes():
+    """A test module leaves no process behind: a leftover node or worker would take CPU from every later test (a
+    starved graph misses its heartbeat). Survivors after LEAK_GRACE_S are killed and named, and the module errors."""
+    import signal
+    import time
+    before = set(graph_processes())
+    yield
+    deadline = time.monotonic() + LEAK_GRACE_S
+    while True:
+        left = {p: c for p, c in graph_processes().items() if p not in before}
+        if not left or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    for p in left:
+        try:
+            os.kill(p, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, "processes left behind (killed now): " + "; ".join(f"{p}: {c[:160]}" for p, c in left.items())

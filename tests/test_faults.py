@@ -165,7 +165,6 @@ def test_a_drive_fault_mid_move_stops_the_team_within_one_period(tmp_path, ros_d
 FLOOD_HZ = 1000.0
 FLOOD_POOL = 4000       # distinct sealed messages, cycled (a multiple of 4 and of the publishers' count)
 FLOOD_S = 30.0
-FLOOD_NICENESS = -5     # the flooding process runs above the graph (nice 0) when it may
 FLOOD_PREFIXES = ("", topics.RADIO_PREFIX)     # straight to the barrels, and through the radio model
 
 
@@ -236,13 +235,6 @@ def _flood_process(domain_id: int, key_file: str, stop, out) -> None:
     """_flood in a process of its own (a thread shared the test's interpreter lock with the Operator's executor, and
     the flood fell short of its rate on a loaded machine); its counts come back on `out`."""
     counts = {"commands": 0, "heartbeats": 0}
-    # A real attacker's radio has a computer of its own; here it shares 2 cores with the whole graph, and at the
-    # graph's priority it fell to 843 of its 1000 Hz in a fresh-clone suite (2026-12-22). Above the graph's priority
-    # (as root, as in CI) it gets the CPU it needs, and the graph must complete the deployment with what is left.
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, FLOOD_NICENESS)
-    except PermissionError:
-        pass
     try:
         _flood(domain_id, key_file, stop, counts)
     finally:

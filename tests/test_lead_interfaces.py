@@ -216,8 +216,12 @@ def test_the_scene_shows_the_work_area_the_road_and_the_lasers_field_of_view():
     bearings = wrap_angle(np.arctan2(fan[1:-1, 1] - y, fan[1:-1, 0] - x) - yaw)
     assert bearings.min() == pytest.approx(-math.pi / 2) and bearings.max() == pytest.approx(math.pi / 2)
     assert (by_ns["laser"][0].pose.position.x, by_ns["laser"][0].pose.position.y) == (x, y)
-    raw = serialize_message(arr)                # the whole array round-trips through CDR (colours are float32)
-    assert serialize_message(deserialize_message(raw, type(arr))) == raw
+    # The whole array round-trips through CDR. Compared as messages once the colours are float32 (the first trip),
+    # not as bytes: the serializer leaves the CDR alignment padding uninitialized, so equal messages may differ there.
+    once = deserialize_message(serialize_message(arr), type(arr))
+    assert deserialize_message(serialize_message(once), type(arr)) == once
+    assert [(m.ns, m.id, m.type, [(p.x, p.y) for p in m.points]) for m in once.markers] == \
+        [(m.ns, m.id, m.type, [(p.x, p.y) for p in m.points]) for m in arr.markers]
 
 
 def test_the_state_names_the_limiting_barrel():

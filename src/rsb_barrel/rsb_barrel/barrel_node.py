@@ -142,8 +142,8 @@ class BarrelPorts:
             self.latency.add(END_TO_END, now - (cmd.header.stamp.sec + cmd.header.stamp.nanosec * 1e-9))
         verdict = self.guard.deliver_command(self.ctl, now, cmd)
         self._report()
-        if verdict.accepted or verdict.reason not in (BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_NO_KEY):
-            self.publish_status()       # an immediate answer; a forgery is only counted, in the periodic status
+        if self.guard.answer_now(now, verdict):
+            self.publish_status()
 
     # -- control cycle and outputs ------------------------------------------------------------
     def control(self) -> None:

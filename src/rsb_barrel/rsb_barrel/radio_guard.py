@@ -8,6 +8,8 @@ the CRC (link errors), the HMAC under the work zone's key (forgeries), and fresh
   authentic newer one is a restarted lead: the barrel follows it and its sequence numbers start over;
 - within the session, command seq numbers (LocalController) and heartbeat counters only increase.
 Without a key the barrel accepts nothing and never arms. Every rejection is counted by reason.
+A forgery or replay is answered only by the periodic status (`answer_now`): a flood of them must not make the
+barrel flood the radio with statuses of its own.
 """
 from __future__ import annotations
 
@@ -21,6 +23,9 @@ from .local_controller import LocalController
 
 AUTH_REASONS = frozenset({BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_REPLAY,
                           BarrelStatus.REJECT_STALE_SEQ})    # a forgery or a replay, not a link error or a bad field
+
+
+DUPLICATE_ANSWER_INTERVAL = 0.1   # s: a repeat of the accepted command is answered at once at most this often
 
 
 def new_boot_id() -> int:
@@ -42,6 +47,7 @@ class RadioGuard:
         self.heartbeats_rejected = 0
         self.auth_rejected = 0
         self.last_mac = b""         # of the command accepted last: a repeat of it is acknowledged, not counted
+        self._duplicate_answered = -float("inf")
 
     def _count(self, v: Verdict, heartbeat: bool) -> Verdict:
         if not v.accepted:
@@ -114,3 +120,18 @@ class RadioGuard:
         if v.accepted:
             self.last_mac = bytes(cmd.mac)
         return v
+
+    def answer_now(self, now: float, v: Verdict) -> bool:
+        """Whether the verdict on a command is answered by a status at once: an accepted command, and the lead's own
+        malformed or unsafe one (it must learn why now), are; a forgery, a replay or a missing key is only counted
+        in the periodic status; a repeat of the accepted command (the lead's resend, or an overheard copy replayed)
+        is acknowledged at most once per DUPLICATE_ANSWER_INTERVAL."""
+        if v.accepted:
+            return True
+        if v.reason in AUTH_REASONS or v.reason == BarrelStatus.REJECT_NO_KEY:
+            return False
+        if v.reason == BarrelStatus.REJECT_DUPLICATE_SEQ:
+            if now - self._duplicate_answered < DUPLICATE_ANSWER_INTERVAL:
+                return False
+            self._duplicate_answered = now
+        return True

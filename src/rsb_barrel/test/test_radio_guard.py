@@ -164,3 +164,27 @@ def test_a_corrupt_message_is_a_link_error_not_an_attack(barrel):
 
 def test_boot_ids_differ_between_starts():
     assert len({RadioGuard(KEY).boot_id for _ in range(50)}) == 50 and all(RadioGuard(KEY).boot_id for _ in range(9))
+
+
+def test_only_the_leads_own_commands_are_answered_at_once(barrel):
+    """A forgery, a replay and a stale seq are counted, never answered by a status of their own (a flood of them would
+    make every barrel flood the radio); the accepted command and the lead's own bad one are; a repeat of the accepted
+    command is acknowledged at most once per DUPLICATE_ANSWER_INTERVAL."""
+    from rsb_barrel.radio_guard import DUPLICATE_ANSWER_INTERVAL
+    guard, ctl = barrel
+    accepted = move(5)
+    v = guard.deliver_command(ctl, 0.1, accepted)
+    assert v.accepted and guard.answer_now(0.1, v)
+    forged = guard.deliver_command(ctl, 0.11, move(6, key=os.urandom(32)))
+    stale = guard.deliver_command(ctl, 0.12, move(4))
+    other_boot = guard.deliver_command(ctl, 0.13, move(7, boot=BOOT + 2))
+    assert [r.reason for r in (forged, stale, other_boot)] == [BarrelStatus.REJECT_AUTHENTICATION,
+                                                              BarrelStatus.REJECT_STALE_SEQ, BarrelStatus.REJECT_REPLAY]
+    assert not any(guard.answer_now(0.13, r) for r in (forged, stale, other_boot))
+    bad = guard.deliver_command(ctl, 0.14, move(8, mode=77))
+    assert bad.reason == BarrelStatus.REJECT_OUT_OF_RANGE and guard.answer_now(0.14, bad)
+    repeats = [guard.deliver_command(ctl, 0.2 + k * 0.01, accepted) for k in range(30)]    # 0.3 s of repeats
+    assert {r.reason for r in repeats} == {BarrelStatus.REJECT_DUPLICATE_SEQ}
+    answered = [k for k, r in enumerate(repeats) if guard.answer_now(0.2 + k * 0.01, r)]
+    assert answered[0] == 0 and len(answered) == 3
+    assert all(b - a >= round(DUPLICATE_ANSWER_INTERVAL / 0.01) for a, b in zip(answered, answered[1:], strict=False))
