@@ -175,6 +175,7 @@ def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.serialization import serialize_message
 
     from rsb_common.integrity import seal_command, seal_heartbeat
     from rsb_common.ros_adapter import qos_profile
@@ -189,7 +190,8 @@ def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
     cmd_pubs = [node.create_publisher(BarrelCommand, prefix + topics.barrel_topic(i, "command"), rel)
                 for i in range(1, BARRELS + 1) for prefix in FLOOD_PREFIXES]
     heard = []
-    node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(1, "command"), heard.append, rel)
+    node.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(1, "command"), heard.append, rel,
+                             raw=True)
     hb_pub = node.create_publisher(Heartbeat, topics.HEARTBEAT, qos_profile("heartbeat"))
 
     def forged(i, seq):
@@ -201,9 +203,12 @@ def _flood(domain_id: int, key_file: str, stop, counts: dict) -> None:
         c = BarrelCommand(barrel_id=i, seq=seq, mode=seq % 256, duration=math.nan)
         c.waypoint.x, c.measured_pose.y = math.inf, -math.nan
         return seal_command(c)
-    # Sealed before the flood: sealing in the loop (HMAC and CRC in Python) held a loaded 2-core machine's flood to
-    # 572 Hz; publishing is what the attack is about. Replays are the lead's own commands as they are overheard.
-    pool = {n: (seal_heartbeat(Heartbeat(session=2**63 + n, counter=n, run_enable=bool(n % 8)), os.urandom(32))
+    # Sealed and serialized before the flood, and published as CDR bytes: sealing in the loop (HMAC and CRC in
+    # Python) held a loaded 2-core machine's flood to 572 Hz, and converting each message from Python held it to
+    # 857 Hz beside two busy loops (998 Hz as bytes, 2026-12-22); publishing is what the attack is about. Replays
+    # are the lead's own commands as they are overheard (raw, as they were sent).
+    pool = {n: serialize_message(
+                seal_heartbeat(Heartbeat(session=2**63 + n, counter=n, run_enable=bool(n % 8)), os.urandom(32))
                 if n % 4 == 0 else forged(1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES), 4_000_000_000 + n)
                 if n % 4 == 1 else malformed(1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES), n) if n % 4 == 2
                 else forged(1 + (n % len(cmd_pubs)) // len(FLOOD_PREFIXES), n))

@@ -29,7 +29,8 @@ def test_barrel_drives_through_an_intermediate_point(tmp_path):
     scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
     bag = tmp_path / "bag"
     run = rsb("run", scenario, "--bag", bag, "--quiet", timeout=400)
-    assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-3000:])
+    why = [line for line in run.stderr.splitlines() if line.startswith("rsb run:")]   # the reason, before the nodes' tails
+    assert run.returncode == 0, (why, run.stdout[-2000:], run.stderr[-3000:])
     assert "deployment completed" in run.stdout
     lead_log = (tmp_path / "bag.logs" / "lead_node.log").read_text()
     assert "plan: barrel 4 drives through the intermediate point" in lead_log, lead_log[-3000:]
