@@ -635,3 +635,81 @@ def test_polygon_is_convex():
     assert polygon_is_convex([(0, 0), (2, 0), (4, 0), (4, 3), (0, 3)])        # collinear vertices allowed
     assert not polygon_is_convex([(0, 0), (10, 0), (10, 3), (3, 3), (3, 10), (0, 10)])
     assert not polygon_is_convex([(0, 0), (4, 4), (4, 0), (0, 4)])            # not simple
+
+
+# --------------------------------------------------------------------------- the moving lead and the moving zone
+
+
+def with_lead(**lead) -> dict:
+    data = base()
+    del data["laser"]["pose"]
+    data["lead"] = {"start_x": 2.0, "shoulder_y": 0.5, **lead}
+    return data
+
+
+def test_lead_block_defaults_and_the_laser_on_its_mount():
+    """A `lead` block makes the laser ride on the lead: laser.pose is the mount's map pose at the start."""
+    from rsb_common.scenario import LeadSpec, PoseNoiseSpec
+    sc = load_scenario_dict(with_lead())
+    assert sc.lead == LeadSpec(start_x=2.0, shoulder_y=0.5)
+    assert sc.lead.pose_noise == PoseNoiseSpec() and sc.lead.laser_mount == pytest.approx((0, 0, math.pi / 2))
+    assert sc.laser.pose == pytest.approx((2.0, 0.5, math.pi / 2))
+    turned = load_scenario_dict(with_lead(heading=math.pi, laser_mount=[1.0, 0.2, -math.pi / 2]))
+    # facing -x, a mount 1 m ahead and 0.2 m left sits at x - 1, y - 0.2, and looks towards +y (pi - pi/2)
+    assert turned.laser.pose == pytest.approx((1.0, 0.3, math.pi / 2))
+    assert turned.lead.laser_pose_at(7.0) == pytest.approx((6.0, 0.3, math.pi / 2))
+
+
+def test_lead_and_moving_zone_round_trip():
+    data = with_lead(max_speed=1.5, pose_noise={"gnss_sigma": 0.02, "heading_walk": 0.0})
+    data["goal"] = {"lane_closure": dict(LANE_CLOSURE), "moving_zone": {"speed": 1 / 60, "length": 30}}
+    sc = load_scenario_dict(data)
+    assert sc.lead.max_speed == 1.5 and sc.lead.pose_noise.gnss_sigma == 0.02 and sc.lead.pose_noise.heading_walk == 0
+    assert sc.moving_zone is not None and sc.moving_zone.speed == pytest.approx(1 / 60)
+    doc = sc.to_dict()
+    assert "pose" not in doc["laser"]
+    again = load_scenario_dict(yaml.safe_load(yaml.safe_dump(doc)))
+    assert again == sc
+    assert load_scenario_dict(base()).lead is None and load_scenario_dict(base()).moving_zone is None
+
+
+@pytest.mark.parametrize("mutate, path, fragment", [
+    (lambda d: d["laser"].update(pose=[0, 5, 0]), "laser.pose", "rides on the lead"),
+    (lambda d: d["lead"].pop("shoulder_y"), "lead.shoulder_y", "required"),
+    (lambda d: d["lead"].update(heading=0.3), "lead.heading", "0 (towards +x) or pi"),
+    (lambda d: d["lead"].update(max_speed=0), "lead.max_speed", "> 0"),
+    (lambda d: d["lead"].update(max_speed=40), "lead.max_speed", "<= 10"),
+    (lambda d: d["lead"].update(usable_range=120), "lead.usable_range", "<= 80"),
+    (lambda d: d["lead"].update(laser_mount=[0, 0]), "lead.laser_mount", "expected [x, y, yaw]"),
+    (lambda d: d["lead"].update(pose_noise={"gnss_sigma": -1}), "lead.pose_noise.gnss_sigma", ">= 0"),
+    (lambda d: d["lead"].update(pose_noise={"gps": 1}), "lead.pose_noise.gps", "unknown key"),
+    (lambda d: d["lead"].update(wheels=4), "lead.wheels", "unknown key"),
+])
+def test_lead_problems_are_named_by_their_path(mutate, path, fragment):
+    data = with_lead()
+    mutate(data)
+    assert_problem(data, path, fragment)
+
+
+def test_without_a_lead_the_laser_pose_is_required():
+    data = base()
+    del data["laser"]["pose"]
+    assert_problem(data, "laser.pose", "required")
+
+
+@pytest.mark.parametrize("zone, path, fragment", [
+    ({"speed": 0, "length": 30}, "goal.moving_zone.speed", "> 0"),
+    ({"speed": 3.0, "length": 30}, "goal.moving_zone.speed", "<= 0.5"),
+    ({"speed": 0.1}, "goal.moving_zone.length", "required"),
+    ({"speed": 0.1, "length": 30, "lanes": 2}, "goal.moving_zone.lanes", "unknown key"),
+])
+def test_moving_zone_problems(zone, path, fragment):
+    data = base()
+    data["goal"] = {"lane_closure": dict(LANE_CLOSURE), "moving_zone": zone}
+    assert_problem(data, path, fragment)
+
+
+def test_a_moving_zone_needs_a_lane_closure():
+    data = base()
+    data["goal"]["moving_zone"] = {"speed": 0.1, "length": 30}
+    assert_problem(data, "goal.moving_zone", "advances a lane closure")

@@ -9,6 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from rsb_common.geometry import to_robot_frame, wrap_angle
+from rsb_common.scenario import LeadSpec
 
 __all__ = [
     "FOV_MARGIN_RAD",
@@ -22,8 +23,8 @@ __all__ = [
 ]
 
 # The SICK LMS200 (thesis 2.2) fits a barrel reliably to about 30 m: beyond, fewer than min_beams of its
-# 0.5-degree beams fall on a 0.25 m drum (2 asin(0.25 / 30) = 0.95 deg).
-USABLE_RANGE_M = 30.0
+# 0.5-degree beams fall on a 0.25 m drum (2 asin(0.25 / 30) = 0.95 deg). A scenario's lead.usable_range overrides it.
+USABLE_RANGE_M = LeadSpec.usable_range
 # The scan covers 180 degrees; a barrel at the scan's edge is half outside it. 5 degrees keeps the whole near
 # arc of a 0.25 m drum in the scan from 2.9 m on (asin(0.25 / 2.9) = 4.9 deg).
 FOV_MARGIN_RAD = math.radians(5.0)

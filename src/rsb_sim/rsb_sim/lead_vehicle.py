@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rsb_common.geometry import to_map_frame, wrap_angle
+from rsb_common.scenario import LeadSpec, PoseNoiseSpec
 
 RTK_GNSS_SIGMA = 0.02        # m, 1 sigma per axis of an RTK fix (for PoseNoiseParams(gnss_sigma=...))
 ALIGN_TOLERANCE = 1e-6       # rad: a start yaw within this of 0 or pi lies along the shoulder line
@@ -67,9 +68,14 @@ def _finite_pose(value, name: str) -> tuple[float, float, float]:
 @dataclass(frozen=True)
 class LeadVehicleParams:
     """Limits of the lead vehicle and where its laser sits on it."""
-    max_speed: float = 2.0                                   # m/s, a slow crawl along the shoulder
-    max_accel: float = 0.5                                   # m/s^2, acceleration and braking
-    laser_mount: tuple[float, float, float] = (0.0, 0.0, math.pi / 2)   # (x m, y m, yaw rad) in the body frame: looking left
+    max_speed: float = LeadSpec.max_speed                    # m/s, a slow crawl along the shoulder
+    max_accel: float = LeadSpec.max_accel                    # m/s^2, acceleration and braking
+    laser_mount: tuple[float, float, float] = LeadSpec.laser_mount   # (x m, y m, yaw rad) in the body frame: looking left
+
+    @classmethod
+    def from_spec(cls, spec: LeadSpec) -> LeadVehicleParams:
+        """The scenario's `lead` block (rsb_common.scenario.LeadSpec, where the defaults are documented)."""
+        return cls(max_speed=spec.max_speed, max_accel=spec.max_accel, laser_mount=spec.laser_mount)
 
     def __post_init__(self):
         problems = [f"{name} must be a finite number > 0, got {getattr(self, name)!r}"
@@ -231,10 +237,16 @@ class LeadVehicle:
 @dataclass(frozen=True)
 class PoseNoiseParams:
     """The lead's localization error (module docstring): GNSS white noise, yaw noise, odometry scale error, heading walk."""
-    gnss_sigma: float = 0.5                     # m, 1 sigma per axis (RTK: RTK_GNSS_SIGMA)
-    yaw_sigma: float = math.radians(0.5)        # rad, 1 sigma
-    scale_error_sigma: float = 0.01             # relative, 1 sigma, drawn once per source
-    heading_walk: float = 0.001                 # rad per sqrt(m) of travel
+    gnss_sigma: float = PoseNoiseSpec.gnss_sigma                # m, 1 sigma per axis (RTK: RTK_GNSS_SIGMA)
+    yaw_sigma: float = PoseNoiseSpec.yaw_sigma                  # rad, 1 sigma
+    scale_error_sigma: float = PoseNoiseSpec.scale_error_sigma  # relative, 1 sigma, drawn once per source
+    heading_walk: float = PoseNoiseSpec.heading_walk            # rad per sqrt(m) of travel
+
+    @classmethod
+    def from_spec(cls, spec: PoseNoiseSpec) -> PoseNoiseParams:
+        """The scenario's `lead.pose_noise` block."""
+        return cls(gnss_sigma=spec.gnss_sigma, yaw_sigma=spec.yaw_sigma, scale_error_sigma=spec.scale_error_sigma,
+                   heading_walk=spec.heading_walk)
 
     def __post_init__(self):
         problems = [f"{name} must be a finite number >= 0, got {getattr(self, name)!r}"

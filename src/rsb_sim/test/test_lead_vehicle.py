@@ -270,3 +270,18 @@ def test_bad_pose_source_inputs_name_the_input():
         source.measure((0.0, 0.0))
     with pytest.raises(ValueError, match="distance must be"):
         source.covariance_at(-1.0)
+
+
+def test_params_come_from_the_scenarios_lead_block():
+    """One config: the vehicle's and the pose source's defaults are the scenario's (rsb_common LeadSpec), and a
+    scenario's values carry over."""
+    from rsb_common.scenario import LeadSpec, PoseNoiseSpec
+    from rsb_sim.lead_vehicle import LeadVehicleParams, PoseNoiseParams
+    assert LeadVehicleParams.from_spec(LeadSpec(0.0, 0.0)) == LeadVehicleParams()
+    assert PoseNoiseParams.from_spec(PoseNoiseSpec()) == PoseNoiseParams()
+    spec = LeadSpec(5.0, -4.0, max_speed=1.2, max_accel=0.3, laser_mount=(0.5, 0.1, 1.0),
+                    pose_noise=PoseNoiseSpec(gnss_sigma=0.02, yaw_sigma=0.001, scale_error_sigma=0.0, heading_walk=0.0))
+    v = LeadVehicleParams.from_spec(spec)
+    assert (v.max_speed, v.max_accel, v.laser_mount) == (1.2, 0.3, (0.5, 0.1, 1.0))
+    n = PoseNoiseParams.from_spec(spec.pose_noise)
+    assert (n.gnss_sigma, n.yaw_sigma, n.scale_error_sigma, n.heading_walk) == (0.02, 0.001, 0.0, 0.0)

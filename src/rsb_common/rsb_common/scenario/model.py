@@ -1,6 +1,7 @@
 """The scenario model (the YAML contract shared by sim, lead and analysis): world, laser, robot, barrels and goal as frozen dataclasses."""
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Sequence
 
@@ -9,6 +10,7 @@ from .formatting import _ids, _is_int, _plain, _show
 MAX_BARREL_ID = 65535
 MAX_ROBOT_SPEED = 2.3  # m/s: the thesis robot's top speed of about 8 km/h, rounded up
 MAX_LASER_RANGE = 80.0  # m: the SICK LMS200's maximum range
+MAX_LEAD_SPEED = 10.0  # m/s: a vehicle crawling along the shoulder of a live road (36 km/h)
 LASER_RESOLUTIONS_DEG = (1.0, 0.5, 0.25)  # the LMS200's angular resolutions
 LANE_SIDES = ("left", "right")
 
@@ -93,6 +95,48 @@ class LaserSpec:
 
 
 @dataclass(frozen=True)
+class PoseNoiseSpec:
+    """The lead's own localization error (rsb_sim.lead_vehicle.PoseSource): GNSS white noise, yaw noise, odometry drift."""
+    gnss_sigma: float = 0.5  # m, 1 sigma per axis (an uncorrected receiver with SBAS; RTK: 0.02)
+    yaw_sigma: float = math.radians(0.5)  # rad, 1 sigma
+    scale_error_sigma: float = 0.01  # relative along-track odometry error, 1 sigma, drawn once per run
+    heading_walk: float = 0.001  # rad per sqrt(m) of travel: the heading bias's random walk
+
+
+@dataclass(frozen=True)
+class LeadSpec:
+    """The lead as a vehicle on the shoulder (the scenario's `lead` block): its start, limits, laser mount, pose error."""
+    start_x: float  # m, map x of the vehicle's origin at the start
+    shoulder_y: float  # m, the map line y = shoulder_y it drives along
+    heading: float = 0.0  # rad: 0 drives towards +x, pi towards -x
+    max_speed: float = 2.0  # m/s
+    max_accel: float = 0.5  # m/s^2, accelerating and braking
+    laser_mount: Pose = (0.0, 0.0, math.pi / 2)  # (x m, y m, yaw rad) in the vehicle frame: looking left
+    usable_range: float = 30.0  # m: the farthest a drum is planned to be seen from (stations)
+    pose_noise: PoseNoiseSpec = PoseNoiseSpec()
+
+    @property
+    def start_pose(self) -> Pose:
+        return (self.start_x, self.shoulder_y, self.heading)
+
+    def laser_pose_at(self, x: float) -> Pose:
+        """The laser's map pose with the vehicle's origin at map x on its line."""
+        from ..geometry import to_map_frame
+        px, py, pyaw = to_map_frame((x, self.shoulder_y, self.heading), [self.laser_mount])[0]
+        return (float(px), float(py), float(pyaw))
+
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(asdict(self))
+
+
+@dataclass(frozen=True)
+class MovingZone:
+    """The activity area advancing along the road (`goal.moving_zone`): the closure is kept ahead of it."""
+    speed: float  # m/s along +x (1 m/min = 0.0167)
+    length: float  # m, of the activity area that advances
+
+
+@dataclass(frozen=True)
 class WorldFeature:
     """A static object the laser sees: a 'line' (points), 'circle' (center, radius) or 'box' (center, size, yaw)."""
 
@@ -131,6 +175,8 @@ class Scenario:
     targets: tuple[TargetSpec, ...]  # empty when the goal is a lane closure
     lane_closure: LaneClosure | None
     duration: float | None = None  # s, default run length
+    lead: LeadSpec | None = None  # None: the laser stands still at laser.pose
+    moving_zone: MovingZone | None = None  # only with a lane closure
     source: str = field(default="<string>", compare=False)
 
     def barrel_ids(self) -> list[int]:
@@ -159,10 +205,15 @@ class Scenario:
             "features": [feature.to_dict() for feature in self.world.features],
         }
         data["laser"] = _plain(asdict(self.laser))
+        if self.lead is not None:  # the laser rides on the lead: its pose follows from lead.laser_mount
+            del data["laser"]["pose"]
+            data["lead"] = self.lead.to_dict()
         data["robot"] = asdict(self.robot)
         data["barrels"] = [_plain(asdict(barrel)) for barrel in self.barrels]
         if self.lane_closure is not None:
             data["goal"] = {"lane_closure": self.lane_closure.to_dict()}
+            if self.moving_zone is not None:
+                data["goal"]["moving_zone"] = asdict(self.moving_zone)
         else:
             data["goal"] = {"targets": [_plain(asdict(target)) for target in self.targets]}
         return data

@@ -15,12 +15,16 @@ from .model import (
     LASER_RESOLUTIONS_DEG,
     MAX_BARREL_ID,
     MAX_LASER_RANGE,
+    MAX_LEAD_SPEED,
     MAX_ROBOT_SPEED,
     ClosureLayout,
     LaneClosure,
     LaserSpec,
+    LeadSpec,
+    MovingZone,
     Point,
     Pose,
+    PoseNoiseSpec,
     RobotParams,
     TargetSpec,
     World,
@@ -79,18 +83,71 @@ def _parse_feature(c: _Checker, value: Any, path: str) -> WorldFeature | None:
     return WorldFeature(kind=kind, label=c.string(_field(m, "label", ""), f"{path}.label"), **fields)
 
 
-def _parse_laser(c: _Checker, value: Any) -> LaserSpec | None:
-    m = c.mapping(value, "laser", required=("pose",), optional=("resolution_deg", "max_range"))
+def _parse_laser(c: _Checker, value: Any, lead: LeadSpec | None, lead_given: bool) -> LaserSpec | None:
+    """The laser; with a `lead` block it rides on the lead, and its pose (at the start) follows from the mount."""
+    m = c.mapping(value, "laser", required=() if lead_given else ("pose",),
+                  optional=("resolution_deg", "max_range") if lead_given else ("resolution_deg", "max_range", "pose"))
     if m is None:
         return None
+    if lead_given and "pose" in m:
+        c.report("laser.pose", "the laser rides on the lead: give lead.laser_mount (its pose on the vehicle), "
+                               "not laser.pose")
     defaults = LaserSpec(pose=(0.0, 0.0, 0.0))
+    if lead_given:
+        pose = None if lead is None else lead.laser_pose_at(lead.start_x)
+    else:
+        pose = c.pose(_field(m, "pose"), "laser.pose")
     return LaserSpec(
-        pose=c.pose(_field(m, "pose"), "laser.pose"),
+        pose=pose,
         resolution_deg=c.number(
             _field(m, "resolution_deg", defaults.resolution_deg), "laser.resolution_deg", one_of=LASER_RESOLUTIONS_DEG
         ),
         max_range=c.number(_field(m, "max_range", defaults.max_range), "laser.max_range", gt=0, le=MAX_LASER_RANGE),
     )
+
+
+def _parse_lead(c: _Checker, value: Any) -> LeadSpec | None:
+    """The `lead` block: the lead as a vehicle on the shoulder (every number SI, every default in LeadSpec)."""
+    keys = ("heading", "max_speed", "max_accel", "laser_mount", "usable_range", "pose_noise")
+    m = c.mapping(value, "lead", required=("start_x", "shoulder_y"), optional=keys)
+    if m is None:
+        return None
+    d = LeadSpec(start_x=0.0, shoulder_y=0.0)
+    heading = c.number(_field(m, "heading", d.heading), "lead.heading")
+    if heading is not None and min(abs(wrap_angle(heading)), abs(abs(wrap_angle(heading)) - math.pi)) > 1e-6:
+        c.report("lead.heading", f"the lead drives along the shoulder line: 0 (towards +x) or pi (towards -x), "
+                                 f"got {heading:g}")
+        heading = None
+    noise = _field(m, "pose_noise", {})
+    nm = c.mapping(noise, "lead.pose_noise", optional=tuple(PoseNoiseSpec.__dataclass_fields__)) or {}
+    nd = PoseNoiseSpec()
+    sigmas = {k: c.number(_field(nm, k, getattr(nd, k)), f"lead.pose_noise.{k}", ge=0)
+              for k in PoseNoiseSpec.__dataclass_fields__}
+    mount = c.pose(_field(m, "laser_mount", d.laser_mount), "lead.laser_mount")
+    parts = dict(
+        start_x=c.number(_field(m, "start_x"), "lead.start_x"),
+        shoulder_y=c.number(_field(m, "shoulder_y"), "lead.shoulder_y"),
+        heading=None if heading is None else (0.0 if abs(wrap_angle(heading)) < 1.0 else math.pi),
+        max_speed=c.number(_field(m, "max_speed", d.max_speed), "lead.max_speed", gt=0, le=MAX_LEAD_SPEED),
+        max_accel=c.number(_field(m, "max_accel", d.max_accel), "lead.max_accel", gt=0),
+        laser_mount=mount,
+        usable_range=c.number(_field(m, "usable_range", d.usable_range), "lead.usable_range", gt=0,
+                              le=MAX_LASER_RANGE),
+    )
+    if None in parts.values() or None in sigmas.values():
+        return None
+    return LeadSpec(**parts, pose_noise=PoseNoiseSpec(**sigmas))
+
+
+def _parse_moving_zone(c: _Checker, value: Any, max_speed: float | None) -> MovingZone | None:
+    path = "goal.moving_zone"
+    m = c.mapping(value, path, required=("speed", "length"))
+    if m is None:
+        return None
+    bound = {"gt": 0} if max_speed is None else {"gt": 0, "le": max_speed}     # the devices must outpace it
+    speed = c.number(_field(m, "speed"), f"{path}.speed", **bound)
+    length = c.number(_field(m, "length"), f"{path}.length", gt=0)
+    return None if speed is None or length is None else MovingZone(speed=speed, length=length)
 
 
 def _parse_robot(c: _Checker, value: Any) -> RobotParams | None:
@@ -151,15 +208,26 @@ def _parse_goal(
     safety_distance: float | None,
 ) -> tuple[tuple[TargetSpec, ...] | None, LaneClosure | None]:
     kinds = ("targets", "lane_closure")
-    m = c.mapping(value, "goal", optional=kinds)
+    m = c.mapping(value, "goal", optional=(*kinds, "moving_zone"))
     if m is None:
         return None, None
     present = [kind for kind in kinds if kind in m]
     if len(present) != 1:
         c.report("goal", f"expected exactly one of 'targets' or 'lane_closure', got {'both' if present else 'neither'}")
+        # (goal.moving_zone, with a lane closure, is parsed by _parse_goal_moving_zone)
     targets = _parse_targets(c, m["targets"], barrel_ids, area, safety_distance) if "targets" in m else ()
     lane_closure = _parse_lane_closure(c, m["lane_closure"]) if "lane_closure" in m else None
     return targets, lane_closure
+
+
+def _parse_goal_moving_zone(c: _Checker, value: Any, max_speed: float | None) -> MovingZone | None:
+    """goal.moving_zone, which advances a lane closure (and needs one)."""
+    if not isinstance(value, dict) or "moving_zone" not in value:
+        return None
+    if "lane_closure" not in value:
+        c.report("goal.moving_zone", "a moving zone advances a lane closure: give goal.lane_closure with it")
+        return None
+    return _parse_moving_zone(c, value["moving_zone"], max_speed)
 
 
 def _parse_targets(

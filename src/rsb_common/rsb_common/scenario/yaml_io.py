@@ -8,7 +8,17 @@ import yaml
 
 from .formatting import _show
 from .model import BarrelSpec, Scenario, ScenarioError
-from .validation import _Checker, _field, _parse_barrels, _parse_goal, _parse_laser, _parse_robot, _parse_world
+from .validation import (
+    _Checker,
+    _field,
+    _parse_barrels,
+    _parse_goal,
+    _parse_goal_moving_zone,
+    _parse_laser,
+    _parse_lead,
+    _parse_robot,
+    _parse_world,
+)
 
 
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
@@ -34,14 +44,15 @@ def load_scenario_dict(data: dict[str, Any], source: str = "<string>") -> Scenar
         got = "an empty document" if data is None else _show(data)
         raise ScenarioError(source, [("", f"top level must be a mapping, got {got}")])
     c = _Checker()
-    c.mapping(data, "", required=("name", "seed", "world", "laser", "barrels", "goal"), optional=("duration", "robot"))
+    c.mapping(data, "", required=("name", "seed", "world", "laser", "barrels", "goal"), optional=("duration", "robot", "lead"))
     name = c.string(_field(data, "name"), "name", allow_empty=False)
     seed = c.integer(_field(data, "seed"), "seed", ge=0)
     duration = _field(data, "duration", None)
     if duration is not None:
         duration = c.number(duration, "duration", gt=0)
     world = _parse_world(c, _field(data, "world"))
-    laser = _parse_laser(c, _field(data, "laser"))
+    lead = _parse_lead(c, data["lead"]) if "lead" in data else None
+    laser = _parse_laser(c, _field(data, "laser"), lead, "lead" in data)
     robot = _parse_robot(c, _field(data, "robot", {}))
     area = world.work_area if world else None
     barrels = _parse_barrels(c, _field(data, "barrels"), area, robot.radius if robot else None)
@@ -53,6 +64,7 @@ def load_scenario_dict(data: dict[str, Any], source: str = "<string>") -> Scenar
         area,
         robot.safety_distance if robot else None,
     )
+    moving_zone = _parse_goal_moving_zone(c, _field(data, "goal", None), robot.max_speed if robot else None)
     if c.problems:
         raise ScenarioError(source, c.problems)
     return Scenario(
@@ -65,6 +77,8 @@ def load_scenario_dict(data: dict[str, Any], source: str = "<string>") -> Scenar
         targets=targets,
         lane_closure=lane_closure,
         duration=duration,
+        lead=lead,
+        moving_zone=moving_zone,
         source=source,
     )
 
