@@ -57,19 +57,34 @@ GRAPH_MARKERS = ("sim_node", "lead_node", "barrel_node", "barrel_fleet", "rsbtoo
 LEAK_GRACE_S = 10.0
 
 
+def _parent(pid: int) -> int:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return 0
+
+
 def graph_processes() -> dict[int, str]:
-    """Every live process of the product or the test tools on this machine (not this pytest): pid -> command line."""
-    found = {}
+    """Every live process of this checkout's product or test tools (its path in the command line, or a descendant of
+    this pytest), not this pytest itself: pid -> command line. Another checkout's run on the machine is not ours."""
+    me, found = os.getpid(), {}
     for d in Path("/proc").iterdir():
-        if not d.name.isdigit() or int(d.name) == os.getpid():
+        if not d.name.isdigit() or int(d.name) == me:
             continue
         try:
             cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
             zombie = "zombie" in (d / "status").read_text().lower()
         except OSError:
             continue
-        if cmd and not zombie and any(m in cmd for m in GRAPH_MARKERS):
-            found[int(d.name)] = cmd
+        if not cmd or zombie or not any(m in cmd for m in GRAPH_MARKERS):
+            continue
+        pid, ours = int(d.name), str(REPO) + "/" in cmd
+        p = pid
+        while not ours and p > 1:
+            p = _parent(p)
+            ours = p == me
+        if ours:
+            found[pid] = cmd
     return found
 
 

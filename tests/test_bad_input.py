@@ -10,6 +10,7 @@ from rsbtools import paths
 from conftest import REPO, rsb
 
 GOOD = REPO / "scenarios" / "default.yaml"
+HIGHWAY = REPO / "scenarios" / "highway_45mph.yaml"     # a lead that drives the shoulder: planned, not yet run
 
 
 def _refused(tmp_path, scenario, *extra, bag=None, capsys=None):
@@ -54,6 +55,10 @@ def test_unknown_key(tmp_path, capsys):
                                     (99, "--barrels")])
 def test_bad_barrel_count(tmp_path, capsys, n, text):
     assert text in _refused(tmp_path, GOOD, "--barrels", n, capsys=capsys)
+
+
+def test_a_moving_lead_is_refused_before_anything_starts(tmp_path, capsys):
+    assert "not run by the node graph yet; plan it with `rsb plan`" in _refused(tmp_path, HIGHWAY, capsys=capsys)
 
 
 def test_unwritable_bag_path(tmp_path, capsys):
@@ -106,6 +111,8 @@ def _node(tmp_path, ros_domain, exe, *params):
     ("sim_node", [], "scenario: a scenario YAML path is required"),
     ("sim_node", [f"scenario:={GOOD}", "real_time_factor:=-1.0"], "real_time_factor must be >= 0"),
     ("lead_node", ["scenario:=/nonexistent.yaml"], "file not found"),
+    ("lead_node", [f"scenario:={HIGHWAY}"], "not run by the node graph yet"),
+    ("sim_node", [f"scenario:={HIGHWAY}"], "not run by the node graph yet"),
     ("lead_node", [f"scenario:={GOOD}", "time_law:=quintic"], "time law must be one of cubic, trapezoid, got 'quintic'"),
     ("lead_node", [f"scenario:={GOOD}", "planner_mode:=fast"],
      "planner_mode must be one of prioritized, exhaustive, got 'fast'"),

@@ -141,3 +141,17 @@ def test_campaign_runs_seeded_placements(tmp_path):
     assert doc["summary"]["completed"] == 2 and doc["summary"]["collisions"] == 0
     assert [r["seed"] for r in doc["runs"]] == [1, 2]
     assert all(r["max_final_error_m"] <= 0.11 and r["completion_time_s"] >= r["lower_bound_s"] for r in doc["runs"])
+
+
+def test_rsb_plan_plans_a_moving_lead_from_stations(tmp_path):
+    """A scenario with a lead block: `rsb plan` prints the stations, each with its drive, dwell and barrels, and the
+    time per device beside the serial cone machine's; the JSON holds every step's validated plan."""
+    out = tmp_path / "plan.json"
+    proc = rsb("plan", REPO / "scenarios" / "highway_45mph.yaml", "--json", out, check=True)
+    assert "deployment of highway-45mph-20 from" in proc.stdout and "serial cone machine: 10 s" in proc.stdout
+    doc = json.loads(out.read_text())
+    assert sorted(i for s in doc["steps"] for i in s["barrels"]) == list(range(1, 21))
+    assert doc["stations"] == len(doc["steps"]) > 1
+    assert all(s["plan"]["min_separation_m"] is None or s["plan"]["min_separation_m"] >= 0.8 for s in doc["steps"])
+    back = rsb("plan", REPO / "scenarios" / "highway_45mph.yaml", "--retrieve", check=True)
+    assert "retrieval of highway-45mph-20" in back.stdout

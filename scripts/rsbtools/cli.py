@@ -86,6 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, help="--live: the run's scenario (default: the one the run recorded)")
 
     pl = sub.add_parser("plan", help="plan a scenario's goal (chapter 3): targets, paths, velocities, validation")
+    pl.add_argument("--retrieve", action="store_true", help="a scenario with a lead block: plan the retrieval "
+                    "(the stations in reverse, every barrel back to its drop spot)")
     pl.add_argument("scenario", help="scenario YAML file")
     pl.add_argument("--json", default=None, help="write the plan to this JSON file (only when it is valid)")
     pl.add_argument("--mode", default="prioritized", choices=("prioritized", "exhaustive"),
@@ -95,9 +97,10 @@ def _parser() -> argparse.ArgumentParser:
     scs = sc.add_subparsers(dest="scenario_command", required=True, metavar="ACTION")
     g = scs.add_parser("generate", help="a lane closure (taper + tangent) or a seeded random scene")
     g.add_argument("--barrels", type=int, required=True, help="number of barrels N")
-    g.add_argument("--kind", choices=("closure", "targets", "random"), default="closure",
+    g.add_argument("--kind", choices=("closure", "targets", "random", "highway"), default="closure",
                    help="closure: a MUTCD lane closure (default); targets: explicit targets on the same road; "
-                        "random: seeded random starts and targets")
+                        "random: seeded random starts and targets; highway: a full-size closure (scale 1, 3.6 m "
+                        "lanes) for a lead that drives the shoulder, each barrel dropped beside its target")
     g.add_argument("--speed-mph", type=float, default=45.0, help="closure: posted speed (default 45)")
     g.add_argument("--lane-width", type=float, default=3.0, help="closure: m (default 3.0)")
     g.add_argument("--lanes", type=int, default=2, help="closure: lanes in the direction of travel (default 2)")
@@ -213,6 +216,12 @@ def _scenario(args) -> int:
                     f"{doc['goal']['lane_closure']['scale']:.4g}, staged on the shoulder ({args.staging})"
                     if explicit is None else f"{args.barrels} barrels to explicit targets, staged on the shoulder "
                                              f"({args.staging})")
+        elif args.kind == "highway":
+            doc = scenes.highway_scene(args.speed_mph, args.barrels, layout or None, lanes=args.lanes, seed=args.seed)
+            parts = ("merging taper and tangent" if not layout else
+                     "full closure (" + ", ".join(f"{k.replace('_', ' ')} {v:g} m" for k, v in layout.items()) + ")")
+            what = (f"{args.barrels} barrels close the right lane at {args.speed_mph:g} mph at full size: {parts}; "
+                    f"the lead drives the shoulder and drops each barrel beside its target")
         else:
             doc = scenes.random_scene(args.barrels, args.seed, args.resolution)
             what = f"{args.barrels} barrels, random starts and targets (seed {args.seed})"

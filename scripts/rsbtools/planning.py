@@ -15,6 +15,8 @@ def main_plan(args) -> int:
     try:
         from rsb_lead.planner import config_for
         scenario = load_scenario(args.scenario)
+        if scenario.lead is not None:
+            return _stationed(scenario, args)
         result = plan_scenario(scenario, config_for(scenario, mode=getattr(args, "mode", "prioritized")))
     except (ScenarioError, Infeasible, NoPath, ValueError, OSError) as exc:
         print(f"rsb plan: infeasible or invalid request: {exc}", file=sys.stderr)
@@ -32,6 +34,42 @@ def main_plan(args) -> int:
         print(f"  barrel {b['id']}: to ({b['target'][0]:.2f}, {b['target'][1]:.2f}), path {b['path_length_m']:.2f} m, "
               f"turn {b['turn_in_place_rad']:+.2f} rad, {moves} moves in {len(b['segments'])} periods")
     if args.json:
+        Path(args.json).write_text(json.dumps(doc, indent=1))
+        print(f"plan written to {args.json}")
+    return 0
+
+
+SERIAL_CONE_MACHINE_S = 10.0     # s per device: a serial cone machine (issue 13's yardstick)
+
+
+def _stationed(scenario, args) -> int:
+    """A scenario with a lead that drives the shoulder: the stationed plan (rsb_lead.station_plan), printed as a table
+    of stations and, with --json, written with every step's plan."""
+    from rsb_lead.planner import plan_document
+    from rsb_lead.station_plan import plan_with_stations
+    retrieve = bool(getattr(args, "retrieve", False))
+    p = plan_with_stations(scenario, retrieve=retrieve)
+    r = p.report
+    if not r["ok"]:
+        print("rsb plan: the stationed plan fails validation: " + "; ".join(r["problems"]), file=sys.stderr)
+        return 1
+    n = len(p.targets)
+    what = "retrieval" if retrieve else "deployment"
+    print(f"{what} of {scenario.name} from {r['stations']} stations: {n} barrels in {p.duration_s:.1f} s "
+          f"({p.duration_s / n:.1f} s per device; a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s), the lead "
+          f"driving {p.lead_drive_s:.1f} s of it; min separation {r['min_separation_m']:.2f} m, at least "
+          f"{r['min_beams_on_moving']} beams on every moving barrel")
+    print("  station  laser x (m)  drive (s)  starts (s)  dwell (s)  barrels")
+    for st in p.steps:
+        print(f"  {st.station:7d}  {st.laser_pose[0]:11.1f}  {st.drive_s:9.1f}  {st.start_s:10.1f}  "
+              f"{st.result.plan.makespan:9.1f}  {', '.join(map(str, st.barrels))}")
+    if args.json:
+        doc = {"scenario": scenario.name, "retrieve": retrieve, "duration_s": p.duration_s,
+               "lead_drive_s": p.lead_drive_s, "stations": r["stations"], "min_separation_m": r["min_separation_m"],
+               "min_beams_on_moving": r["min_beams_on_moving"],
+               "steps": [{"station": st.station, "laser_pose": list(st.laser_pose), "vehicle_x": st.vehicle_x,
+                          "drive_s": st.drive_s, "start_s": st.start_s, "barrels": list(st.barrels),
+                          "plan": plan_document(st.result)} for st in p.steps]}
         Path(args.json).write_text(json.dumps(doc, indent=1))
         print(f"plan written to {args.json}")
     return 0

@@ -47,9 +47,12 @@ def scenario_from_params(params: dict):
         raise ParameterInvalid(f"barrel_count must be >= 0 (0 = all), got {params['barrel_count']}")
     try:
         scenario = load_scenario(params["scenario"])
-        return scenario.with_barrel_count(params["barrel_count"]) if params["barrel_count"] else scenario
+        scenario = scenario.with_barrel_count(params["barrel_count"]) if params["barrel_count"] else scenario
     except ScenarioError as exc:
         raise ParameterInvalid(f"scenario: {exc}") from exc
+    if scenario.graph_problem():
+        raise ParameterInvalid(f"scenario: {scenario.graph_problem()}")
+    return scenario
 
 
 def pose_to_msg(pose, msg):

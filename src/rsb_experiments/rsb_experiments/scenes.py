@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from rsb_common.scenario import ClosureLayout, LaneClosure, RobotParams, load_scenario_dict
+from rsb_common.scenario import ClosureLayout, LaneClosure, LeadSpec, RobotParams, load_scenario_dict
 from rsb_lead import formation
 
 CURB_Y, EDGE_Y = -5.0, -3.0     # m, the field test's road: the curb, the closed lane's edge line
@@ -189,6 +189,61 @@ def random_scene(n: int, seed: int, resolution_deg: float = 0.25, min_gap: float
     goal = {"targets": [{"id": i + 1, "position": [round(float(x), 4), round(float(y), 4)]}
                         for i, (x, y) in enumerate(targets)]}
     return _doc(f"random-{n}-seed{seed}", seed, work_area, (0.0, 0.0, math.pi / 2), resolution_deg, starts, goal)
+
+
+# A full-size road for the moving lead (issue 13): 3.6 m (12 ft) lanes and a 3.6 m shoulder outside the closed
+# lane's edge line. The lead is a small shoulder robot (about 1 m wide) that drives 0.6 m inside the curb, with its
+# laser on its front-left corner looking ahead and across the road (45 deg), so that it sees the shoulder ahead of it
+# as well as the lanes; it drops each barrel 0.6 m outside the edge line, beside its own target, as it passes it (a
+# serial cone machine's way), so that a barrel drives only across the road and never crosses the lead's line. A
+# shoulder taper covers the shoulder's inner 2.0 m, the part the lead does not drive on.
+HIGHWAY_LANE_WIDTH = 3.6
+HIGHWAY_SHOULDER = 3.6
+HIGHWAY_LEAD_INSET = 0.6              # m, the lead's line inside the curb
+HIGHWAY_LASER_MOUNT = (0.5, 0.5, math.pi / 4)
+HIGHWAY_DROP_OFFSET = 0.6
+HIGHWAY_UPSTREAM = 20.0               # m: the lead starts this far before the first device
+HIGHWAY_LAYOUTS = {                   # MUTCD 6K.01 parts, full size (m); the 65 mph tangent takes the barrels left
+    45: None,
+    65: {"shoulder_width": 2.0, "buffer": 60.0, "downstream_taper": 30.0},
+}
+
+
+def highway_scene(speed_mph: float, n: int, layout: dict | None = None, lanes: int = 2, seed: int = 7,
+                  resolution_deg: float = 0.25) -> dict:
+    """A full-size closure of the right lane (scale 1) for a lead that drives the shoulder: the merging taper with
+    its tangent (or `layout`), each barrel dropped on the shoulder beside its target facing across the road, and a
+    `lead` block whose laser looks across the road; every barrel's start and target lie within one station's view
+    (rsb_lead.stations, checked here), so none is handed over on its way out."""
+    from rsb_lead.stations import plan_stations
+    if n < 2:
+        raise ValueError(f"a closure needs at least 2 barrels, got {n}")
+    layout_spec = None if layout is None else ClosureLayout(**layout)
+    closure = LaneClosure(side="right", lane_width=HIGHWAY_LANE_WIDTH, speed_mph=float(speed_mph), start_x=0.0,
+                          edge_y=EDGE_Y, lanes=lanes, scale=1.0, layout=layout_spec)
+    targets = np.asarray(formation.merging_taper(closure, n))
+    curb_y = EDGE_Y - HIGHWAY_SHOULDER
+    drop_y, lead_y = EDGE_Y - HIGHWAY_DROP_OFFSET, curb_y + HIGHWAY_LEAD_INSET
+    starts = np.column_stack([targets[:, 0], np.full(n, drop_y), np.full(n, math.pi / 2)])
+    x0, x1 = float(targets[:, 0].min()), float(targets[:, 0].max())
+    # stations see each barrel from at most the range at which it covers BEAMS_NEEDED beams
+    usable = math.floor(visible_range(resolution_deg) * 10.0) / 10.0
+    spec = LeadSpec(start_x=x0 - HIGHWAY_UPSTREAM, shoulder_y=lead_y, laser_mount=HIGHWAY_LASER_MOUNT,
+                    usable_range=usable)
+    laser_y, laser_yaw = spec.laser_pose_at(spec.start_x)[1:]
+    points = np.stack([targets, starts[:, :2]], axis=1)
+    plan_stations(points, laser_y, laser_yaw, spec.start_x, x1 + HIGHWAY_UPSTREAM, usable_range_m=spec.usable_range)
+    far_y = EDGE_Y + HIGHWAY_LANE_WIDTH
+    lo, hi = spec.start_x - 5.0, x1 + HIGHWAY_UPSTREAM + 5.0
+    work_area = [(lo, curb_y), (hi, curb_y), (hi, far_y + 0.3), (lo, far_y + 0.3)]
+    features = [{"kind": "line", "points": [[round(lo, 3), curb_y], [round(hi, 3), curb_y]], "label": "curb"}]
+    doc = _doc(f"highway-{speed_mph:g}mph-{n}", seed, work_area, (0.0, 0.0, 0.0), resolution_deg, starts,
+               {"lane_closure": closure.to_dict()}, features)
+    del doc["laser"]["pose"]
+    doc["laser"]["max_range"] = 80.0                    # the LMS200's reach; the stations plan within usable_range
+    doc["lead"] = {"start_x": round(spec.start_x, 4), "shoulder_y": round(spec.shoulder_y, 4),
+                   "laser_mount": [round(v, 6) for v in spec.laser_mount], "usable_range": usable}
+    return doc
 
 
 def scenario_of(doc: dict, source: str = "<generated>"):

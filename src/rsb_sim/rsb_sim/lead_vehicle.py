@@ -38,20 +38,16 @@ same calls give the same sequence.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from rsb_common.geometry import to_map_frame, wrap_angle
+from rsb_common.lead_motion import _finite, _plan, profile_time  # noqa: F401  (profile_time: part of this API)
 from rsb_common.scenario import LeadSpec, PoseNoiseSpec
 
 RTK_GNSS_SIGMA = 0.02        # m, 1 sigma per axis of an RTK fix (for PoseNoiseParams(gnss_sigma=...))
 ALIGN_TOLERANCE = 1e-6       # rad: a start yaw within this of 0 or pi lies along the shoulder line
-
-
-def _finite(value) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _finite_pose(value, name: str) -> tuple[float, float, float]:
@@ -92,26 +88,6 @@ class LeadVehicleParams:
             problems.append(f"laser_mount must be three finite numbers (x m, y m, yaw rad), got {mount!r}")
         if problems:
             raise ValueError("LeadVehicleParams: " + "; ".join(problems))
-
-
-def _plan(distance: float, max_speed: float, max_accel: float) -> tuple[float, float, float, float]:
-    """(peak speed, end of acceleration, start of braking, duration) of the rest-to-rest profile over distance."""
-    if distance >= max_speed * max_speed / max_accel:                  # trapezoid: max_speed is reached
-        ramp = max_speed / max_accel
-        duration = distance / max_speed + ramp
-        return max_speed, ramp, duration - ramp, duration
-    half = math.sqrt(distance / max_accel)                              # triangle
-    return max_accel * half, half, half, 2.0 * half
-
-
-def profile_time(distance: float, max_speed: float, max_accel: float) -> float:
-    """Travel time (s) of the rest-to-rest trapezoidal profile over distance (m) under max_speed and max_accel."""
-    if not (_finite(distance) and distance >= 0):
-        raise ValueError(f"distance must be a finite number >= 0 m, got {distance!r}")
-    for name, value in (("max_speed", max_speed), ("max_accel", max_accel)):
-        if not (_finite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return _plan(float(distance), float(max_speed), float(max_accel))[3]
 
 
 @dataclass(frozen=True)

@@ -179,6 +179,14 @@ class Scenario:
     moving_zone: MovingZone | None = None  # only with a lane closure
     source: str = field(default="<string>", compare=False)
 
+    def graph_problem(self) -> str | None:
+        """Why the node graph cannot run this scenario yet, or None: its lead block (a lead that drives the shoulder)
+        is planned (rsb_lead.station_plan, `rsb plan`) but the simulator and the lead node keep the laser fixed."""
+        if self.lead is None:
+            return None
+        return (f"{self.source}: its lead block (a lead that drives the shoulder) is not run by the node graph yet; "
+                f"plan it with `rsb plan` (stations and their steps)")
+
     def barrel_ids(self) -> list[int]:
         return sorted(barrel.id for barrel in self.barrels)
 

@@ -1,0 +1,33 @@
+"""The lead's drive between stations (issue 13), ROS-free: the rest-to-rest trapezoidal speed profile, shared by the simulated vehicle and the lead's station timing.
+
+Accelerate at max_accel, cruise at max_speed, brake at max_accel; a triangle (peak sqrt(a d)) when
+the distance d is shorter than max_speed^2 / max_accel.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+
+
+def _finite(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _plan(distance: float, max_speed: float, max_accel: float) -> tuple[float, float, float, float]:
+    """(peak speed, end of acceleration, start of braking, duration) of the rest-to-rest profile over distance."""
+    if distance >= max_speed * max_speed / max_accel:                  # trapezoid: max_speed is reached
+        ramp = max_speed / max_accel
+        duration = distance / max_speed + ramp
+        return max_speed, ramp, duration - ramp, duration
+    half = math.sqrt(distance / max_accel)                              # triangle
+    return max_accel * half, half, half, 2.0 * half
+
+
+def profile_time(distance: float, max_speed: float, max_accel: float) -> float:
+    """Travel time (s) of the rest-to-rest trapezoidal profile over distance (m) under max_speed and max_accel."""
+    if not (_finite(distance) and distance >= 0):
+        raise ValueError(f"distance must be a finite number >= 0 m, got {distance!r}")
+    for name, value in (("max_speed", max_speed), ("max_accel", max_accel)):
+        if not (_finite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return _plan(float(distance), float(max_speed), float(max_accel))[3]

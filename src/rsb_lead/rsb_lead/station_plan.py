@@ -1,0 +1,163 @@
+"""A closure planned section by section from the lead's stations (issue 13; thesis chapter 3 per station), ROS-free.
+
+A lead that drives the shoulder (the scenario's `lead` block) cannot see a full-size closure from one place.
+The plan therefore runs in steps, one per station, in the order the lead stops at them:
+
+1. The lead drives to the station (the rest-to-rest profile of rsb_common.lead_motion). No barrel moves while
+   it drives.
+2. It stands still there. The barrels of that station (rsb_lead.stations: every point of each barrel is within
+   usable range and the field of view) drive to their targets, planned by the chapter-3 planner with the laser
+   at the station (plan_scenario on the station's sub-scenario).
+3. The step ends when its last barrel arrives.
+
+The validator sees a moving laser as this sequence of fixed poses. Each step's motion is checked with that
+step's pose (plan_validation.validate: separation, work area, speed, and min_beams on every moving barrel by
+ray casting). The barrels standing elsewhere (placed, or still waiting at their drop spots) are circles that
+occlude the beams. Here, every moving barrel is also checked against every standing one for the safety
+distance.
+
+Retrieval runs in reverse: the stations in the opposite order, each barrel from its target back to its drop
+spot, where the lead picks it up.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from rsb_common.lead_motion import profile_time
+from rsb_common.scenario import Scenario, TargetSpec, WorldFeature
+
+from .formation import bottleneck_assignment, taper_for_scenario
+from .planner import PlanResult, config_for, plan_scenario
+from .stations import StationPlan, plan_stations
+
+
+@dataclass(frozen=True)
+class StationStep:
+    station: int                  # index into StationedPlan.stations.xs
+    laser_pose: tuple             # (x, y, yaw) of the laser while the lead stands there
+    vehicle_x: float              # m, map x of the lead vehicle's origin there
+    barrels: tuple                # ids deployed (or retrieved) from it
+    drive_s: float                # s, the lead's drive from the previous stop
+    start_s: float                # s from the plan's start: the lead stands still, the barrels may move
+    result: PlanResult            # the step's motion, in its own time (0 at start_s)
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.result.plan.makespan
+
+
+@dataclass(frozen=True)
+class StationedPlan:
+    stations: StationPlan
+    steps: tuple                  # StationStep, in the order the lead stops
+    targets: dict                 # id -> (x, y)
+    starts: dict                  # id -> (x, y, yaw)
+    retrieve: bool
+    report: dict                  # ok, problems, min_separation_m, min_beams_on_moving, per-step figures
+
+    @property
+    def duration_s(self) -> float:
+        """From the lead's start to the last barrel's arrival."""
+        return self.steps[-1].end_s if self.steps else 0.0
+
+    @property
+    def lead_drive_s(self) -> float:
+        return sum(s.drive_s for s in self.steps)
+
+
+def closure_targets(scenario: Scenario, starts: dict) -> dict:
+    """id -> target: the closure's positions given to the barrels by the bottleneck assignment of straight-line
+    distance (each barrel is dropped beside its own; the lead's laser plays no part, unlike choose_targets)."""
+    if scenario.lane_closure is None:
+        return {t.id: tuple(t.position) for t in scenario.targets}
+    points = np.asarray(taper_for_scenario(scenario))
+    ids = sorted(starts)
+    xy = np.array([starts[i][:2] for i in ids])
+    cost = np.linalg.norm(xy[:, None, :] - points[None], axis=-1)
+    who = bottleneck_assignment(cost)
+    return {ids[int(b)]: tuple(map(float, points[j])) for j, b in enumerate(who)}
+
+
+def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve: bool = False) -> StationedPlan:
+    """The stationed plan of the scenario's goal (deployment), or of its way back (retrieve), for its lead."""
+    lead = scenario.lead
+    if lead is None:
+        raise ValueError(f"{scenario.source}: the scenario has no lead block (a fixed laser plans with plan_scenario)")
+    drops = starts or {b.id: tuple(b.pose) for b in scenario.barrels}
+    targets = closure_targets(scenario, drops)
+    if retrieve:      # from the targets back to the drop spots, facing as they were dropped
+        begin = {i: (*targets[i], drops[i][2]) for i in targets}
+        end = {i: tuple(drops[i][:2]) for i in targets}
+    else:
+        begin, end = {i: drops[i] for i in targets}, targets
+    ids = sorted(targets)
+    points = np.array([[begin[i][:2], end[i]] for i in ids], dtype=float)      # (B, 2, 2)
+    offset = lead.laser_pose_at(0.0)[0]              # laser x minus the vehicle's x
+    laser_y, laser_yaw = lead.laser_pose_at(lead.start_x)[1:]
+    x_lo = lead.start_x + offset if not retrieve else float(points[..., 0].min()) - lead.usable_range
+    x_hi = float(points[..., 0].max()) + lead.usable_range
+    stations = plan_stations(points, laser_y, laser_yaw, min(x_lo, lead.start_x + offset), x_hi,
+                             usable_range_m=lead.usable_range)
+    direction = 1 if lead.heading == 0.0 else -1
+    order = stations.retrieval_order(direction) if retrieve else stations.dwell_order(direction)
+    steps, problems = [], []
+    clock, x_now = 0.0, lead.start_x if not retrieve else float(stations.xs[order[0]]) - offset
+    placed = dict(begin)                            # where every barrel stands between the steps
+    min_sep, min_beams = math.inf, None
+    for s in order:
+        mine = tuple(ids[int(b)] for b in stations.barrels[s])
+        pose = tuple(float(v) for v in stations.poses[s])
+        vehicle_x = pose[0] - offset
+        drive = profile_time(abs(vehicle_x - x_now), lead.max_speed, lead.max_accel)
+        clock += drive
+        others = {i: p for i, p in placed.items() if i not in mine}
+        result = _plan_step(scenario, pose, {i: begin[i] for i in mine}, {i: end[i] for i in mine}, others)
+        report = result.validation
+        problems += [f"station {s} (x {pose[0]:.1f} m): {p}" for p in report["problems"]]
+        sep, worst = _clearance_to_standing(result, others)
+        if worst is not None and sep < scenario.robot.safety_distance - 1e-6:
+            problems.append(f"station {s}: barrel {worst[0]} passes {sep:.3f} m from standing barrel {worst[1]} "
+                            f"(safety distance {scenario.robot.safety_distance} m)")
+        pair = report["min_separation_m"]
+        min_sep = min(min_sep, sep, pair if pair is not None else math.inf)
+        if report["min_beams_on_moving"] is not None:
+            min_beams = report["min_beams_on_moving"] if min_beams is None else min(min_beams, report["min_beams_on_moving"])
+        steps.append(StationStep(int(s), pose, vehicle_x, mine, drive, clock, result))
+        clock += result.plan.makespan
+        x_now = vehicle_x
+        for i in mine:
+            placed[i] = (*end[i], begin[i][2])
+    summary = {"ok": not problems, "problems": problems, "stations": len(stations.xs),
+               "min_separation_m": min_sep, "min_beams_on_moving": min_beams,
+               "lead_drive_s": sum(st.drive_s for st in steps), "duration_s": clock,
+               "dwell_s": [st.result.plan.makespan for st in steps]}
+    return StationedPlan(stations, tuple(steps), targets, drops, retrieve, summary)
+
+
+def _plan_step(scenario: Scenario, pose: tuple, starts: dict, targets: dict, standing: dict) -> PlanResult:
+    """The chapter-3 plan of one station's barrels with the laser at `pose`; the standing barrels occlude."""
+    sub = replace(scenario, barrels=tuple(b for b in scenario.barrels if b.id in starts),
+                  targets=tuple(TargetSpec(i, tuple(t)) for i, t in targets.items()), lane_closure=None,
+                  laser=replace(scenario.laser, pose=pose), lead=None, moving_zone=None)
+    circles = tuple(WorldFeature(kind="circle", center=tuple(map(float, p[:2])), radius=scenario.robot.radius,
+                                 label=f"barrel {i}") for i, p in sorted(standing.items()))
+    return plan_scenario(sub, config_for(sub), starts=starts, features=scenario.world.features + circles)
+
+
+def _clearance_to_standing(result: PlanResult, standing: dict, dt: float = 0.05):
+    """(least centre distance, (moving id, standing id)) of the step's barrels to the standing ones."""
+    if not standing:
+        return math.inf, None
+    samples = result.plan.sample(dt)
+    sid = sorted(standing)
+    fixed = np.array([standing[i][:2] for i in sid], dtype=float)
+    best, worst = math.inf, None
+    for i, track in samples.items():
+        d = np.linalg.norm(track[:, None, 1:3] - fixed[None], axis=-1)
+        k = np.unravel_index(int(np.argmin(d)), d.shape)
+        if d[k] < best:
+            best, worst = float(d[k]), (i, sid[k[1]])
+    return best, worst

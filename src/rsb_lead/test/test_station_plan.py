@@ -1,0 +1,77 @@
+"""The stationed plan (rsb_lead.station_plan): a full-size closure deployed and retrieved from the lead's stations,
+each step validated with the laser where the lead stands, and the barrels standing elsewhere checked."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rsb_common.lead_motion import profile_time
+from rsb_common.scenario import load_scenario, load_scenario_dict
+from rsb_lead.planner import config_for
+from rsb_lead.station_plan import plan_with_stations
+from rsb_lead.stations import covered
+
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def highway45():
+    sc = load_scenario(SCENARIOS / "highway_45mph.yaml")
+    return sc, plan_with_stations(sc)
+
+
+def test_the_45_mph_closure_is_planned_valid_from_stations(highway45):
+    sc, p = highway45
+    assert p.report["ok"], p.report["problems"]
+    ids = [i for st in p.steps for i in st.barrels]
+    assert sorted(ids) == sc.barrel_ids()                               # every barrel in exactly one step
+    assert len(p.steps) == len(p.stations.xs) > 1                       # one laser pose cannot see it
+    for st in p.steps:                                                  # each barrel seen from its station
+        pts = np.array([[p.starts[i][:2], p.targets[i]] for i in st.barrels]).reshape(-1, 2)
+        assert covered(st.laser_pose, pts, sc.lead.usable_range).all()
+        assert st.result.validation["ok"] and st.result.validation["min_beams_on_moving"] >= config_for(sc).min_beams
+    assert p.report["min_separation_m"] >= sc.robot.safety_distance
+
+
+def test_no_barrel_moves_while_the_lead_drives(highway45):
+    """The steps follow one another: the lead drives (its profile time), then stands while the step's barrels move."""
+    sc, p = highway45
+    x, end = sc.lead.start_x, 0.0
+    for st in p.steps:
+        assert st.drive_s == pytest.approx(profile_time(abs(st.vehicle_x - x), sc.lead.max_speed, sc.lead.max_accel))
+        assert st.start_s == pytest.approx(end + st.drive_s)
+        x, end = st.vehicle_x, st.end_s
+    assert np.all(np.diff([st.laser_pose[0] for st in p.steps]) > 0)        # heading 0: stations ascending
+    assert p.duration_s == pytest.approx(p.lead_drive_s + sum(p.report["dwell_s"]))
+
+
+def test_retrieval_runs_in_reverse_back_to_the_drop_spots(highway45):
+    sc, p = highway45
+    back = plan_with_stations(sc, retrieve=True)
+    assert back.report["ok"], back.report["problems"]
+    assert [st.station for st in back.steps] == [st.station for st in p.steps][::-1]
+    for st in back.steps:
+        for i, track in st.result.plan.sample(0.1).items():
+            assert track[-1, 1:3] == pytest.approx(p.starts[i][:2], abs=1e-6)     # ends at its drop spot
+            assert track[0, 1:3] == pytest.approx(p.targets[i], abs=1e-6)
+
+
+def test_a_standing_barrel_in_the_way_is_reported():
+    """Barrel 2 waits (its station comes later) right on barrel 1's straight way: the plan is refused, naming both."""
+    doc = {"name": "in-the-way", "seed": 1,
+           "world": {"work_area": [[-20, -6], [30, -6], [30, 2], [-20, 2]]},
+           "laser": {"resolution_deg": 0.25, "max_range": 80.0},
+           "lead": {"start_x": -5.0, "shoulder_y": -5.0, "usable_range": 6.0},
+           "barrels": [{"id": 1, "pose": [0.0, -3.6, 1.5708]}, {"id": 2, "pose": [0.0, -2.0, 0.0]}],
+           "goal": {"targets": [{"id": 1, "position": [0.0, -0.5]}, {"id": 2, "position": [10.0, -2.0]}]}}
+    p = plan_with_stations(load_scenario_dict(doc))
+    assert [st.barrels for st in p.steps] == [(1,), (2,)]
+    assert not p.report["ok"]
+    assert any("barrel 1 passes" in m and "standing barrel 2" in m for m in p.report["problems"]), p.report
+
+
+def test_a_scenario_without_a_lead_is_refused():
+    with pytest.raises(ValueError, match="no lead block"):
+        plan_with_stations(load_scenario(SCENARIOS / "lane_closure_field_test.yaml"))
