@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 import numbers
 
+import numpy as np
+
 
 def _finite(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
@@ -31,3 +33,16 @@ def profile_time(distance: float, max_speed: float, max_accel: float) -> float:
         if not (_finite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return _plan(float(distance), float(max_speed), float(max_accel))[3]
+
+
+def profile_position(t, distance: float, max_speed: float, max_accel: float):
+    """Distance (m) covered t s into the rest-to-rest profile over `distance` (t may be an array; clipped to
+    [0, profile_time])."""
+    vp, t1, t2, duration = _plan(float(distance), float(max_speed), float(max_accel))
+    tt = np.clip(np.asarray(t, dtype=float), 0.0, duration)
+    a = float(max_accel)
+    ramp = 0.5 * a * t1 * t1
+    s = np.where(tt < t1, 0.5 * a * tt * tt,
+                 np.where(tt <= t2, ramp + vp * (tt - t1),
+                          distance - 0.5 * a * (duration - tt) ** 2))
+    return float(s) if np.ndim(s) == 0 else s

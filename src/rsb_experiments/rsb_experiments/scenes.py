@@ -196,7 +196,7 @@ def random_scene(n: int, seed: int, resolution_deg: float = 0.25, min_gap: float
 # laser on its front-left corner looking ahead and across the road (45 deg), so that it sees the shoulder ahead of it
 # as well as the lanes; it drops each barrel 0.6 m outside the edge line, beside its own target, as it passes it (a
 # serial cone machine's way), so that a barrel drives only across the road and never crosses the lead's line. A
-# shoulder taper covers the shoulder's inner 2.0 m, the part the lead does not drive on.
+# shoulder taper covers the shoulder's inner 1.5 m, the part the lead (and its clearance) does not drive on.
 HIGHWAY_LANE_WIDTH = 3.6
 HIGHWAY_SHOULDER = 3.6
 HIGHWAY_LEAD_INSET = 0.6              # m, the lead's line inside the curb
@@ -205,7 +205,7 @@ HIGHWAY_DROP_OFFSET = 0.6
 HIGHWAY_UPSTREAM = 20.0               # m: the lead starts this far before the first device
 HIGHWAY_LAYOUTS = {                   # MUTCD 6K.01 parts, full size (m); the 65 mph tangent takes the barrels left
     45: None,
-    65: {"shoulder_width": 2.0, "buffer": 60.0, "downstream_taper": 30.0},
+    65: {"shoulder_width": 1.5, "buffer": 60.0, "downstream_taper": 30.0},
 }
 
 

@@ -1,4 +1,4 @@
-"""Plan validation, independent of the planner (thesis 3.2.1 constraints): separation, work area, visibility of moving barrels, speed, at a fine time step.
+"""Plan validation, independent of the planner (thesis 3.2.1 constraints): separation, work area, visibility of moving barrels from a standing or moving laser, speed, at a fine time step.
 
 ROS-free. It samples the plan's executed motion (Plan.sample, not the planner's own grids) every
 `dt` seconds and checks every sample: the centre distance of every pair against the safety
@@ -22,12 +22,27 @@ class PlanInvalid(ValueError):
 
 
 def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: bool = False) -> dict:
-    cfg = plan.config
-    samples = plan.sample(dt)
+    """The plan's executed motion checked with the laser standing at plan.config.laser_pose."""
+    return validate_samples(plan.sample(dt), plan.config, work_area, features, dt, raise_on_error=raise_on_error)
+
+
+def validate_samples(samples: dict, cfg, work_area, features=(), dt: float = 0.05, laser_poses=None,
+                     raise_on_error: bool = False) -> dict:
+    """The checks on sampled motion: samples id -> (T, 4) rows (t, x, y, yaw) on one time grid, dt apart.
+
+    laser_poses: (T, 3) the laser's map pose at each sample (a lead that drives), or None for
+    cfg.laser_pose throughout. Each moving barrel's beams are cast from where the laser is at that
+    sample, and the lead's clearance is measured to it there.
+    """
     ids = sorted(samples)
     t = samples[ids[0]][:, 0] if ids else np.zeros(0)
     xy = np.stack([samples[i][:, 1:3] for i in ids], axis=1) if ids else np.zeros((0, 0, 2))   # (T, N, 2)
     yaw = np.stack([samples[i][:, 3] for i in ids], axis=1) if ids else np.zeros((0, 0))
+    if laser_poses is None:
+        laser_poses = np.tile(np.asarray(cfg.laser_pose, float), (len(t), 1))
+    laser_poses = np.asarray(laser_poses, float)
+    if laser_poses.shape != (len(t), 3):
+        raise ValueError(f"laser_poses must be ({len(t)}, 3), one pose per sample, got {laser_poses.shape}")
     problems = []
     # separation
     min_sep, worst = math.inf, None
@@ -48,7 +63,7 @@ def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: boo
                         f"({len(outside)} samples outside)")
     # the lead robot
     if cfg.lead_clearance > 0 and len(ids):
-        d = np.linalg.norm(xy - np.asarray(cfg.laser_pose[:2]), axis=-1)
+        d = np.linalg.norm(xy - laser_poses[:, None, :2], axis=-1)
         if d.min() < cfg.lead_clearance - 1e-6:
             k, n = np.unravel_index(np.argmin(d), d.shape)
             problems.append(f"lead clearance: barrel {ids[n]} comes {d.min():.3f} m from the lead at t = {t[k]:.2f} s")
@@ -66,13 +81,13 @@ def validate(plan, work_area, features=(), dt: float = 0.05, raise_on_error: boo
     if len(t) > 1:
         moving[1:] |= (dxy > 1e-4) | (dyaw > 1e-4)
         moving[:-1] |= (dxy > 1e-4) | (dyaw > 1e-4)
-    lx, ly, lyaw = cfg.laser_pose
-    angles = beam_angles(lyaw, cfg.laser_resolution)
     geo_circles, segments = world_geometry(features) if features else (np.zeros((0, 3)), np.zeros((0, 4)))
     hidden = []
     min_beams_seen = None
     for k in np.flatnonzero(moving.any(axis=1)):
         circles = np.vstack([np.column_stack([xy[k], np.full(len(ids), cfg.radius)]), geo_circles])
+        lx, ly, lyaw = laser_poses[k]
+        angles = beam_angles(lyaw, cfg.laser_resolution)
         ranges = cast(lx, ly, angles, circles, segments)
         ranges[ranges > cfg.laser_max_range] = np.inf
         hit = circle_hits(lx, ly, angles, ranges, circles[: len(ids)])

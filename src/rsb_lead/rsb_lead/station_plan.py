@@ -10,11 +10,12 @@ The plan therefore runs in steps, one per station, in the order the lead stops a
    at the station (plan_scenario on the station's sub-scenario).
 3. The step ends when its last barrel arrives.
 
-The validator sees a moving laser as this sequence of fixed poses. Each step's motion is checked with that
-step's pose (plan_validation.validate: separation, work area, speed, and min_beams on every moving barrel by
-ray casting). The barrels standing elsewhere (placed, or still waiting at their drop spots) are circles that
-occlude the beams. Here, every moving barrel is also checked against every standing one for the safety
-distance.
+Each step's motion is checked with that step's pose (plan_validation.validate: separation, work area, speed,
+and min_beams on every moving barrel by ray casting), the barrels standing elsewhere (placed, or still waiting
+at their drop spots) as circles that occlude the beams; every moving barrel is also checked against every
+standing one for the safety distance. Then the whole plan is checked again as one motion (`timeline`): every
+barrel and the laser on the lead sampled on one time grid, the laser driving between the stations, by the
+validator's sample checks with the laser's pose at each sample (plan_validation.validate_samples).
 
 Retrieval runs in reverse: the stations in the opposite order, each barrel from its target back to its drop
 spot, where the lead picks it up.
@@ -26,12 +27,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rsb_common.lead_motion import profile_time
+from rsb_common.lead_motion import profile_position, profile_time
 from rsb_common.scenario import Scenario, TargetSpec, WorldFeature
 
 from .formation import bottleneck_assignment, taper_for_scenario
+from .plan_validation import validate_samples
 from .planner import PlanResult, config_for, plan_scenario
 from .stations import StationPlan, plan_stations
+
+TIMELINE_DT = 0.05      # s, the whole plan's sample step (the validator's own default)
 
 
 @dataclass(frozen=True)
@@ -130,7 +134,12 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
         x_now = vehicle_x
         for i in mine:
             placed[i] = (*end[i], begin[i][2])
-    summary = {"ok": not problems, "problems": problems, "stations": len(stations.xs),
+    plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {})
+    samples, laser = timeline(plan, lead)
+    whole = validate_samples(samples, config_for(scenario), scenario.world.work_area, scenario.world.features,
+                             TIMELINE_DT, laser_poses=laser)
+    problems += [f"the whole plan: {p}" for p in whole["problems"]]
+    summary = {"ok": not problems, "problems": problems, "stations": len(stations.xs), "timeline": whole,
                "min_separation_m": min_sep, "min_beams_on_moving": min_beams,
                "lead_drive_s": sum(st.drive_s for st in steps), "duration_s": clock,
                "dwell_s": [st.result.plan.makespan for st in steps]}
@@ -161,3 +170,29 @@ def _clearance_to_standing(result: PlanResult, standing: dict, dt: float = 0.05)
         if d[k] < best:
             best, worst = float(d[k]), (i, sid[k[1]])
     return best, worst
+
+
+def timeline(plan: StationedPlan, lead, dt: float = TIMELINE_DT):
+    """The whole plan sampled on one grid from 0 to its end: (id -> (T, 4) rows (t, x, y, yaw), (T, 3) laser poses).
+
+    The lead drives its profile to each station, then stands while that step's barrels move; a barrel stands at
+    its start before its step and at its end after it."""
+    t = np.arange(0.0, plan.duration_s + dt / 2, dt)
+    x = np.full(t.shape, lead.start_x if not plan.retrieve or not plan.steps else plan.steps[0].vehicle_x)
+    prev = x[0]
+    for st in plan.steps:
+        begin = st.start_s - st.drive_s
+        driving = (t >= begin) & (t < st.start_s)
+        step = profile_position(t[driving] - begin, abs(st.vehicle_x - prev), lead.max_speed, lead.max_accel)
+        x[driving] = prev + np.sign(st.vehicle_x - prev) * step
+        x[t >= st.start_s] = st.vehicle_x
+        prev = st.vehicle_x
+    ox, oy, oyaw = lead.laser_pose_at(0.0)            # along the line only x changes
+    laser = np.column_stack([x + ox, np.full(t.shape, oy), np.full(t.shape, oyaw)])
+    samples = {}
+    for st in plan.steps:
+        local = np.clip(t - st.start_s, 0.0, st.result.plan.makespan)
+        for i in st.barrels:
+            bx, by, byaw, _ = st.result.plan.barrels[i].state(local)
+            samples[i] = np.column_stack([t, bx, by, byaw])
+    return samples, laser

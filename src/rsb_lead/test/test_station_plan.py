@@ -75,3 +75,41 @@ def test_a_standing_barrel_in_the_way_is_reported():
 def test_a_scenario_without_a_lead_is_refused():
     with pytest.raises(ValueError, match="no lead block"):
         plan_with_stations(load_scenario(SCENARIOS / "lane_closure_field_test.yaml"))
+
+
+def test_the_whole_plan_is_one_motion_with_the_laser_driving(highway45):
+    """timeline: the laser on the lead drives between the stations and stands during each step, and no barrel moves
+    while it drives; the whole motion passes the validator with the laser's pose at every sample."""
+    from rsb_lead.station_plan import TIMELINE_DT, timeline
+    sc, p = highway45
+    samples, laser = timeline(p, sc.lead)
+    t = samples[1][:, 0]
+    assert laser.shape == (len(t), 3) and np.all(np.diff(laser[:, 0]) >= -1e-9)
+    driving = np.abs(np.diff(laser[:, 0])) > 1e-9
+    xy = np.stack([samples[i][:, 1:3] for i in sorted(samples)], axis=1)
+    moved = np.linalg.norm(np.diff(xy, axis=0), axis=-1).max(axis=1) > 1e-9
+    assert driving.any() and moved.any()
+    edges = np.array([e for st in p.steps for e in (st.start_s, st.end_s)])
+    for k in np.flatnonzero(driving & moved):       # only a sample interval in which a step begins or ends
+        assert np.any((t[k] - 1e-9 <= edges) & (edges <= t[k + 1] + 1e-9)), t[k]
+    for st in p.steps:
+        during = (t >= st.start_s) & (t <= st.end_s)
+        assert laser[during, 0] == pytest.approx(np.full(during.sum(), st.laser_pose[0]))
+    whole = p.report["timeline"]
+    assert whole["ok"] and whole["dt_s"] == TIMELINE_DT and whole["min_beams_on_moving"] >= config_for(sc).min_beams
+
+
+def test_the_lead_driving_past_a_placed_barrel_too_close_is_reported():
+    """Barrel 1 is placed 0.5 m from the lead's line, on its way to the next station: only the whole plan, with the
+    laser driving, sees the lead pass it (the lead's clearance is 0.65 m)."""
+    doc = {"name": "drive-by", "seed": 1,
+           "world": {"work_area": [[-20, -6], [30, -6], [30, 2], [-20, 2]]},
+           "laser": {"resolution_deg": 0.25, "max_range": 80.0},
+           "lead": {"start_x": -5.0, "shoulder_y": -5.0, "usable_range": 6.0},
+           "barrels": [{"id": 1, "pose": [-1.0, -3.6, 0.0]}, {"id": 2, "pose": [14.0, -3.6, 1.5708]}],
+           "goal": {"targets": [{"id": 1, "position": [3.0, -4.5]}, {"id": 2, "position": [14.0, -0.5]}]}}
+    p = plan_with_stations(load_scenario_dict(doc))
+    assert [st.barrels for st in p.steps] == [(1,), (2,)]
+    assert all(st.result.validation["ok"] for st in p.steps)          # each step alone is fine
+    assert not p.report["ok"]
+    assert any(m.startswith("the whole plan: lead clearance: barrel 1") for m in p.report["problems"]), p.report

@@ -285,3 +285,15 @@ def test_params_come_from_the_scenarios_lead_block():
     assert (v.max_speed, v.max_accel, v.laser_mount) == (1.2, 0.3, (0.5, 0.1, 1.0))
     n = PoseNoiseParams.from_spec(spec.pose_noise)
     assert (n.gnss_sigma, n.yaw_sigma, n.scale_error_sigma, n.heading_walk) == (0.02, 0.001, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("goal", [3.0, 40.0, -25.0])
+def test_the_vehicle_follows_the_shared_profile(goal):
+    """From rest, the simulated vehicle drives rsb_common.lead_motion's profile, which the station plan times."""
+    from rsb_common.lead_motion import profile_position
+    v = LeadVehicle(P, (10.0, -5.0, 0.0))
+    v.drive_to(10.0 + goal)
+    for k in range(1, 2001):
+        v.step(0.01)
+        expect = 10.0 + math.copysign(profile_position(0.01 * k, abs(goal), P.max_speed, P.max_accel), goal)
+        assert v.true_pose[0] == pytest.approx(expect, abs=1e-9)
