@@ -140,7 +140,7 @@ lead:
   start_x: -20.0
   shoulder_y: -6.0
   laser_mount:
+  - 0.0
   - 0.5
-  - 0.5
-  - 0.785398
+  - 1.570796
   usable_range: 22.9

@@ -192,15 +192,15 @@ def random_scene(n: int, seed: int, resolution_deg: float = 0.25, min_gap: float
 
 
 # A full-size road for the moving lead (issue 13): 3.6 m (12 ft) lanes and a 3.6 m shoulder outside the closed
-# lane's edge line. The lead is a small shoulder robot (about 1 m wide) that drives 0.6 m inside the curb, with its
-# laser on its front-left corner looking ahead and across the road (45 deg), so that it sees the shoulder ahead of it
-# as well as the lanes; it drops each barrel 0.6 m outside the edge line, beside its own target, as it passes it (a
-# serial cone machine's way), so that a barrel drives only across the road and never crosses the lead's line. A
-# shoulder taper covers the shoulder's inner 1.5 m, the part the lead (and its clearance) does not drive on.
+# lane's edge line. The lead is a small shoulder robot (about 1 m wide) that drives 0.6 m inside the curb, its laser
+# on its left side looking across the road. It drops each barrel 0.6 m outside the edge line, beside its own target,
+# as it passes it (a serial cone machine's way), so that a barrel drives only across the road and never crosses the
+# lead's line, and deploys it from a station beyond the drop. A shoulder taper covers the shoulder's inner 1.5 m, the
+# part the lead (and its clearance) does not drive on, so that every device is on the laser's side of its line.
 HIGHWAY_LANE_WIDTH = 3.6
 HIGHWAY_SHOULDER = 3.6
 HIGHWAY_LEAD_INSET = 0.6              # m, the lead's line inside the curb
-HIGHWAY_LASER_MOUNT = (0.5, 0.5, math.pi / 4)
+HIGHWAY_LASER_MOUNT = (0.0, 0.5, math.pi / 2)   # on the vehicle's left side, looking across the road
 HIGHWAY_DROP_OFFSET = 0.6
 HIGHWAY_UPSTREAM = 20.0               # m: the lead starts this far before the first device
 HIGHWAY_LAYOUTS = {                   # MUTCD 6K.01 parts, full size (m); the 65 mph tangent takes the barrels left

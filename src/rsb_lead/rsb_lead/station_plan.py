@@ -3,7 +3,8 @@
 A lead that drives the shoulder (the scenario's `lead` block) cannot see a full-size closure from one place.
 The plan therefore runs in steps, one per station, in the order the lead stops at them:
 
-1. The lead drives to the station (the rest-to-rest profile of rsb_common.lead_motion). No barrel moves while
+1. The lead drives to the station (the rest-to-rest profile of rsb_common.lead_motion), dropping each barrel
+   beside its target as it passes (so a station lies beyond its barrels' drop spots). No barrel moves while
    it drives.
 2. It stands still there. The barrels of that station (rsb_lead.stations: every point of each barrel is within
    usable range and the field of view) drive to their targets, planned by the chapter-3 planner with the laser
@@ -36,6 +37,7 @@ from .planner import PlanResult, config_for, plan_scenario
 from .stations import StationPlan, plan_stations
 
 TIMELINE_DT = 0.05      # s, the whole plan's sample step (the validator's own default)
+DROP_PASS_MARGIN = 1.0  # m: a station lies at least this far beyond the drop spots of its barrels (deployment)
 
 
 @dataclass(frozen=True)
@@ -103,8 +105,11 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
     laser_y, laser_yaw = lead.laser_pose_at(lead.start_x)[1:]
     x_lo = lead.start_x + offset if not retrieve else float(points[..., 0].min()) - lead.usable_range
     x_hi = float(points[..., 0].max()) + lead.usable_range
+    # A deployment's barrel is dropped as the lead passes its drop spot: its station lies beyond the spot.
+    passed = None if retrieve or lead.heading != 0.0 else \
+        np.array([drops[i][0] for i in ids]) + offset + DROP_PASS_MARGIN
     stations = plan_stations(points, laser_y, laser_yaw, min(x_lo, lead.start_x + offset), x_hi,
-                             usable_range_m=lead.usable_range)
+                             usable_range_m=lead.usable_range, barrel_x_min=passed)
     direction = 1 if lead.heading == 0.0 else -1
     order = stations.retrieval_order(direction) if retrieve else stations.dwell_order(direction)
     steps, problems = [], []

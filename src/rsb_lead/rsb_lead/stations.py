@@ -123,7 +123,7 @@ def barrel_intervals(barrel_points, shoulder_y: float, yaw: float, usable_range_
 
 def plan_stations(barrel_points, shoulder_y: float, yaw: float, x_min: float, x_max: float, *,
                   usable_range_m: float = USABLE_RANGE_M, half_fov: float = HALF_FOV_RAD,
-                  centre: bool = True) -> StationPlan:
+                  centre: bool = True, barrel_x_min=None) -> StationPlan:
     """The fewest stations (sx, shoulder_y, yaw), x_min <= sx <= x_max, from which every barrel's points are all covered.
 
     barrel_points: (B, K, 2), or B arrays (k_i, 2): the map points the laser must see while it commands
@@ -134,6 +134,10 @@ def plan_stations(barrel_points, shoulder_y: float, yaw: float, x_min: float, x_
     barrel belongs to the station that first stabs it. With centre, each station then moves to the middle of the common part of its
     barrels' intervals (which holds the greedy point): same count and assignment, the largest margin to
     the tightest barrel.
+
+    barrel_x_min: (B,) optional per-barrel lower bounds on its station's x (for example: the lead
+    must have passed the spot where it dropped the barrel); a barrel whose bound leaves no station
+    raises ValueError naming it.
 
     Limitation: a barrel is deployed from one station. A barrel that no single station covers (its start
     and target too far apart along the road, or a point beyond the usable range or outside the field of
@@ -151,6 +155,14 @@ def plan_stations(barrel_points, shoulder_y: float, yaw: float, x_min: float, x_
     for b in np.flatnonzero(np.isnan(iv[:, 0]) | (clipped[:, 0] > clipped[:, 1])):
         pts = flat[offsets[b]:offsets[b] + counts[b]]
         raise ValueError(_uncoverable(int(b), pts, iv[b], sy, yaw, rng, h, x_lo, x_hi))
+    if barrel_x_min is not None:
+        bound = np.asarray(barrel_x_min, dtype=float).reshape(-1)
+        if bound.shape != (len(iv),) or not np.all(np.isfinite(bound)):
+            raise ValueError(f"barrel_x_min must be {len(iv)} finite numbers, one per barrel, got {barrel_x_min!r}")
+        clipped[:, 0] = np.maximum(clipped[:, 0], bound)
+        for b in np.flatnonzero(clipped[:, 0] > clipped[:, 1]):
+            raise ValueError(f"barrel {int(b)}: no station at x >= {bound[b]:.2f} m (its bound) covers all its points "
+                             f"(they are covered from x {iv[b, 0]:.2f} to {iv[b, 1]:.2f} m)")
     lo, hi = clipped[:, 0], clipped[:, 1]
     assignment = np.zeros(len(lo), dtype=int)
     xs: list[float] = []

@@ -47,11 +47,20 @@ def test_no_barrel_moves_while_the_lead_drives(highway45):
     assert p.duration_s == pytest.approx(p.lead_drive_s + sum(p.report["dwell_s"]))
 
 
+def test_every_barrel_is_deployed_from_beyond_its_drop_spot(highway45):
+    """The lead drops a barrel as it passes the barrel's spot: the station it is deployed from lies beyond it."""
+    from rsb_lead.station_plan import DROP_PASS_MARGIN
+    sc, p = highway45
+    for st in p.steps:
+        assert all(st.vehicle_x >= p.starts[i][0] + DROP_PASS_MARGIN - 1e-9 for i in st.barrels), st
+
+
 def test_retrieval_runs_in_reverse_back_to_the_drop_spots(highway45):
     sc, p = highway45
     back = plan_with_stations(sc, retrieve=True)
     assert back.report["ok"], back.report["problems"]
-    assert [st.station for st in back.steps] == [st.station for st in p.steps][::-1]
+    xs = [st.laser_pose[0] for st in back.steps]
+    assert xs == sorted(xs, reverse=True)               # the lead drives back: the last section first
     for st in back.steps:
         for i, track in st.result.plan.sample(0.1).items():
             assert track[-1, 1:3] == pytest.approx(p.starts[i][:2], abs=1e-6)     # ends at its drop spot

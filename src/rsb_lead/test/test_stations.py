@@ -231,3 +231,21 @@ def test_full_size_45_mph_right_lane_taper():
     # deploying the targets alone (barrels brought by the lead) never takes more stations
     alone = plan_stations(targets[:, None, :], sy, ACROSS, -30.0, 300.0)
     assert len(alone.xs) <= len(plan.xs)
+
+
+def test_a_per_barrel_lower_bound_moves_or_splits_the_stations():
+    """barrel_x_min (the lead must have passed a barrel's drop spot): a barrel's station lies at or beyond its bound;
+    a bound beyond every station that sees the barrel is refused, naming it."""
+    pts = np.array([[[0.0, 2.0], [0.0, 4.0]], [[3.0, 2.0], [3.0, 4.0]]])       # two barrels 3 m apart
+    both = plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, usable_range_m=10.0)
+    assert len(both.xs) == 1
+    bounded = plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, usable_range_m=10.0, barrel_x_min=[1.0, 3.0])
+    for b, bound in enumerate((1.0, 3.0)):
+        assert bounded.xs[bounded.assignment[b]] >= bound
+        assert covered(bounded.poses[bounded.assignment[b]], pts[b], 10.0).all()
+    far = plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, usable_range_m=10.0, barrel_x_min=[-50.0, 11.0])
+    assert len(far.xs) == 2 and far.xs[far.assignment[1]] >= 11.0
+    with pytest.raises(ValueError, match="barrel 1: no station at x >= 40.00"):
+        plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, usable_range_m=10.0, barrel_x_min=[0.0, 40.0])
+    with pytest.raises(ValueError, match="barrel_x_min must be 2 finite numbers"):
+        plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, barrel_x_min=[0.0])
