@@ -155,3 +155,7 @@ def test_rsb_plan_plans_a_moving_lead_from_stations(tmp_path):
     assert all(s["plan"]["min_separation_m"] is None or s["plan"]["min_separation_m"] >= 0.8 for s in doc["steps"])
     back = rsb("plan", REPO / "scenarios" / "highway_45mph.yaml", "--retrieve", check=True)
     assert "retrieval of highway-45mph-20" in back.stdout
+    drive = rsb("plan", REPO / "scenarios" / "highway_45mph.yaml", "--drive", check=True)
+    assert "(stopping only where it must)" in drive.stdout
+    refused = rsb("plan", REPO / "scenarios" / "highway_45mph.yaml", "--drive", "--retrieve")
+    assert refused.returncode == 1 and "deployment along +x only" in refused.stderr

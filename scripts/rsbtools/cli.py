@@ -86,6 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, help="--live: the run's scenario (default: the one the run recorded)")
 
     pl = sub.add_parser("plan", help="plan a scenario's goal (chapter 3): targets, paths, velocities, validation")
+    pl.add_argument("--drive", action="store_true", help="a scenario with a lead block: the lead stops only where "
+                    "it must (steps begin as the laser enters their interval) instead of at every station")
     pl.add_argument("--retrieve", action="store_true", help="a scenario with a lead block: plan the retrieval "
                     "(the stations in reverse, every barrel back to its drop spot)")
     pl.add_argument("scenario", help="scenario YAML file")

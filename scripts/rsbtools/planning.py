@@ -48,23 +48,31 @@ def _stationed(scenario, args) -> int:
     from rsb_lead.planner import plan_document
     from rsb_lead.station_plan import plan_with_stations
     retrieve = bool(getattr(args, "retrieve", False))
-    p = plan_with_stations(scenario, retrieve=retrieve)
+    mode = "drive" if getattr(args, "drive", False) else "stop"
+    try:
+        p = plan_with_stations(scenario, retrieve=retrieve, mode=mode)
+    except ValueError as exc:
+        print(f"rsb plan: {exc}", file=sys.stderr)
+        return 1
     r = p.report
     if not r["ok"]:
         print("rsb plan: the stationed plan fails validation: " + "; ".join(r["problems"]), file=sys.stderr)
         return 1
     n = len(p.targets)
     what = "retrieval" if retrieve else "deployment"
-    print(f"{what} of {scenario.name} from {r['stations']} stations: {n} barrels in {p.duration_s:.1f} s "
+    how = "stopping only where it must" if mode == "drive" else "standing at each"
+    print(f"{what} of {scenario.name} from {r['stations']} stations ({how}): {n} barrels in {p.duration_s:.1f} s "
           f"({p.duration_s / n:.1f} s per device; a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s), the lead "
           f"driving {p.lead_drive_s:.1f} s of it; min separation {r['min_separation_m']:.2f} m, at least "
           f"{r['min_beams_on_moving']} beams on every moving barrel")
-    print("  station  laser x (m)  drive (s)  starts (s)  dwell (s)  barrels")
+    print("  station  laser x at its start (m)  drive before (s)  starts (s)  dwell (s)  barrels")
     for st in p.steps:
-        print(f"  {st.station:7d}  {st.laser_pose[0]:11.1f}  {st.drive_s:9.1f}  {st.start_s:10.1f}  "
+        laser_x = scenario.lead.laser_pose_at(st.vehicle_x)[0]
+        drive = f"{st.drive_s:16.1f}" if mode == "stop" else f"{'-':>16}"
+        print(f"  {st.station:7d}  {laser_x:24.1f}  {drive}  {st.start_s:10.1f}  "
               f"{st.result.plan.makespan:9.1f}  {', '.join(map(str, st.barrels))}")
     if args.json:
-        doc = {"scenario": scenario.name, "retrieve": retrieve, "duration_s": p.duration_s,
+        doc = {"scenario": scenario.name, "retrieve": retrieve, "mode": mode, "duration_s": p.duration_s,
                "lead_drive_s": p.lead_drive_s, "stations": r["stations"], "min_separation_m": r["min_separation_m"],
                "min_beams_on_moving": r["min_beams_on_moving"],
                "steps": [{"station": st.station, "laser_pose": list(st.laser_pose), "vehicle_x": st.vehicle_x,

@@ -41,6 +41,26 @@ DROP_PASS_MARGIN = 1.0  # m: a station lies at least this far beyond the drop sp
 
 
 @dataclass(frozen=True)
+class LeadMove:
+    """One rest-to-rest drive of the lead vehicle (rsb_common.lead_motion's profile)."""
+    t0: float                     # s from the plan's start
+    x_from: float                 # m, the vehicle's map x
+    x_to: float
+    max_speed: float              # m/s, its cruise (the lead's max_speed, or slower to keep barrels in view)
+    max_accel: float
+
+    @property
+    def duration(self) -> float:
+        return profile_time(abs(self.x_to - self.x_from), self.max_speed, self.max_accel)
+
+    def x(self, t):
+        """The vehicle's x at plan times t (before t0 at x_from, after the move at x_to)."""
+        d = self.x_to - self.x_from
+        return self.x_from + np.sign(d) * profile_position(np.asarray(t, float) - self.t0, abs(d), self.max_speed,
+                                                           self.max_accel)
+
+
+@dataclass(frozen=True)
 class StationStep:
     station: int                  # index into StationedPlan.stations.xs
     laser_pose: tuple             # (x, y, yaw) of the laser while the lead stands there
@@ -63,15 +83,34 @@ class StationedPlan:
     starts: dict                  # id -> (x, y, yaw)
     retrieve: bool
     report: dict                  # ok, problems, min_separation_m, min_beams_on_moving, per-step figures
+    moves: tuple = ()             # LeadMove, in time order: where the lead is at any time ("stop")
+    mode: str = "stop"            # "stop": it stands at each station; "drive": it stops only where it must
+    track: tuple | None = None    # ("drive") (times s, vehicle x m): the lead's sampled drive
 
     @property
     def duration_s(self) -> float:
-        """From the lead's start to the last barrel's arrival."""
-        return self.steps[-1].end_s if self.steps else 0.0
+        """From the lead's start to the last barrel's arrival (or the lead's, if later)."""
+        ends = [st.end_s for st in self.steps] + [m.t0 + m.duration for m in self.moves]
+        if self.track is not None:
+            ends.append(float(self.track[0][-1]))
+        return max(ends, default=0.0)
 
     @property
     def lead_drive_s(self) -> float:
-        return sum(s.drive_s for s in self.steps)
+        """Time the lead is moving."""
+        if self.track is not None:
+            ts, xs = self.track
+            return float(np.sum(np.diff(ts)[np.abs(np.diff(xs)) > 1e-12]))
+        return sum(m.duration for m in self.moves)
+
+    def vehicle_x(self, t, start_x: float):
+        """The vehicle's map x at plan times t."""
+        if self.track is not None:
+            return np.interp(t, *self.track)
+        x = np.full(np.shape(t), float(self.moves[0].x_from if self.moves else start_x))
+        for m in self.moves:
+            x = np.where(np.asarray(t) >= m.t0, m.x(t), x)
+        return x
 
 
 def closure_targets(scenario: Scenario, starts: dict) -> dict:
@@ -87,8 +126,21 @@ def closure_targets(scenario: Scenario, starts: dict) -> dict:
     return {ids[int(b)]: tuple(map(float, points[j])) for j, b in enumerate(who)}
 
 
-def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve: bool = False) -> StationedPlan:
-    """The stationed plan of the scenario's goal (deployment), or of its way back (retrieve), for its lead."""
+MODES = ("stop", "drive")
+
+
+def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve: bool = False,
+                       mode: str = "stop") -> StationedPlan:
+    """The stationed plan of the scenario's goal (deployment), or of its way back (retrieve), for its lead.
+
+    mode "stop": the lead stands at each station while its barrels move (the steps follow one another). "drive"
+    (a deployment along +x): a step begins when the laser enters its common interval (every point of its
+    barrels covered), and the lead drives on at full speed, stopping only where it would otherwise leave the
+    interval of a step still under way (_drive_through); steps may overlap in time."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if mode == "drive" and (retrieve or (scenario.lead is not None and scenario.lead.heading != 0.0)):
+        raise ValueError("mode 'drive' plans a deployment along +x only (lead.heading 0)")
     lead = scenario.lead
     if lead is None:
         raise ValueError(f"{scenario.source}: the scenario has no lead block (a fixed laser plans with plan_scenario)")
@@ -112,7 +164,7 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
                              usable_range_m=lead.usable_range, barrel_x_min=passed)
     direction = 1 if lead.heading == 0.0 else -1
     order = stations.retrieval_order(direction) if retrieve else stations.dwell_order(direction)
-    steps, problems = [], []
+    steps, problems, moves = [], [], []
     clock, x_now = 0.0, lead.start_x if not retrieve else float(stations.xs[order[0]]) - offset
     placed = dict(begin)                            # where every barrel stands between the steps
     min_sep, min_beams = math.inf, None
@@ -135,20 +187,73 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
         if report["min_beams_on_moving"] is not None:
             min_beams = report["min_beams_on_moving"] if min_beams is None else min(min_beams, report["min_beams_on_moving"])
         steps.append(StationStep(int(s), pose, vehicle_x, mine, drive, clock, result))
+        moves.append(LeadMove(clock - drive, x_now, vehicle_x, lead.max_speed, lead.max_accel))
         clock += result.plan.makespan
         x_now = vehicle_x
         for i in mine:
             placed[i] = (*end[i], begin[i][2])
-    plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {})
+    track = None
+    if mode == "drive":
+        steps, track = _drive_through(steps, stations, ids, lead, offset, problems)
+        moves = []
+    plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {}, tuple(moves), mode, track)
     samples, laser = timeline(plan, lead)
     whole = validate_samples(samples, config_for(scenario), scenario.world.work_area, scenario.world.features,
                              TIMELINE_DT, laser_poses=laser)
     problems += [f"the whole plan: {p}" for p in whole["problems"]]
     summary = {"ok": not problems, "problems": problems, "stations": len(stations.xs), "timeline": whole,
                "min_separation_m": min_sep, "min_beams_on_moving": min_beams,
-               "lead_drive_s": sum(st.drive_s for st in steps), "duration_s": clock,
+               "lead_drive_s": plan.lead_drive_s, "duration_s": plan.duration_s,
                "dwell_s": [st.result.plan.makespan for st in steps]}
-    return StationedPlan(stations, tuple(steps), targets, drops, retrieve, summary)
+    return replace(plan, report=summary)
+
+
+DRIVE_DT = 0.01     # s, the time step of the drive-through's speed profile
+ARRIVED_M = 1e-3    # m: the lead has reached its last stop
+
+
+def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: float, problems: list):
+    """The steps re-timed for a lead that stops only where it must: it drives at max_speed and max_accel, a step
+    begins when the laser enters its common interval (every point of its barrels covered), and the laser never
+    passes the far end of the interval of a step still under way, nor of the next step to begin (it brakes to
+    stop there if it has to).
+    Returns the re-timed steps and the lead's track (times, vehicle x)."""
+    index = {i: b for b, i in enumerate(ids)}
+    common = [(max(stations.intervals[index[i], 0] for i in st.barrels),
+               min(stations.intervals[index[i], 1] for i in st.barrels)) for st in steps]
+    makespan = [st.result.plan.makespan for st in steps]
+    x_end = max(hi for _, hi in common) - offset          # vehicle x: it ends inside the last interval
+    x, v, t = lead.start_x, 0.0, 0.0
+    begin: list = [None] * len(steps)
+    ts, xs = [0.0], [x]
+    while True:           # ends: the lead advances whenever nothing under way holds it, and every step ends
+        for k, (lo, _) in enumerate(common):               # in order: a step begins once the ones before it have
+            if begin[k] is None and x + offset >= lo - 1e-9 and all(b is not None for b in begin[:k]):
+                begin[k] = t
+        # the far ends it may not pass: those of the steps under way, and that of the next step to begin (it may
+        # begin at speed: the lead must still be able to stop inside its interval)
+        running = [hi for k, (_, hi) in enumerate(common) if begin[k] is not None and t < begin[k] + makespan[k]]
+        upcoming = [common[k][1] for k in range(len(common)) if begin[k] is None][:1]
+        barrier = min([x_end] + [hi - offset for hi in running + upcoming])
+        if all(b is not None for b in begin) and not running and x >= x_end - ARRIVED_M:
+            break
+        room, a = barrier - x, lead.max_accel
+
+        def stops_in(speed):            # braking from `speed` after one more step of it stays short of the barrier
+            return room - speed * DRIVE_DT >= 0.5 * speed * speed / a + speed * DRIVE_DT
+        faster = min(lead.max_speed, v + a * DRIVE_DT)
+        v = faster if stops_in(faster) else v if stops_in(v) else max(0.0, v - a * DRIVE_DT)
+        x = min(x + v * DRIVE_DT, barrier) if room > 0 else x
+        if t > 1e5:
+            raise RuntimeError("drive-through: the lead's drive did not end (a defect)")
+        if x >= barrier:
+            v = 0.0
+        t += DRIVE_DT
+        ts.append(t)
+        xs.append(x)
+    out = [replace(st, start_s=b, drive_s=0.0, vehicle_x=float(np.interp(b, ts, xs)))
+           for st, b in zip(steps, begin, strict=True)]
+    return out, (np.asarray(ts), np.asarray(xs))
 
 
 def _plan_step(scenario: Scenario, pose: tuple, starts: dict, targets: dict, standing: dict) -> PlanResult:
@@ -180,18 +285,10 @@ def _clearance_to_standing(result: PlanResult, standing: dict, dt: float = 0.05)
 def timeline(plan: StationedPlan, lead, dt: float = TIMELINE_DT):
     """The whole plan sampled on one grid from 0 to its end: (id -> (T, 4) rows (t, x, y, yaw), (T, 3) laser poses).
 
-    The lead drives its profile to each station, then stands while that step's barrels move; a barrel stands at
-    its start before its step and at its end after it."""
+    The lead drives its moves (to each station and stands there, or past them all); a barrel stands at its start
+    before its step and at its end after it."""
     t = np.arange(0.0, plan.duration_s + dt / 2, dt)
-    x = np.full(t.shape, lead.start_x if not plan.retrieve or not plan.steps else plan.steps[0].vehicle_x)
-    prev = x[0]
-    for st in plan.steps:
-        begin = st.start_s - st.drive_s
-        driving = (t >= begin) & (t < st.start_s)
-        step = profile_position(t[driving] - begin, abs(st.vehicle_x - prev), lead.max_speed, lead.max_accel)
-        x[driving] = prev + np.sign(st.vehicle_x - prev) * step
-        x[t >= st.start_s] = st.vehicle_x
-        prev = st.vehicle_x
+    x = plan.vehicle_x(t, lead.start_x)
     ox, oy, oyaw = lead.laser_pose_at(0.0)            # along the line only x changes
     laser = np.column_stack([x + ox, np.full(t.shape, oy), np.full(t.shape, oyaw)])
     samples = {}

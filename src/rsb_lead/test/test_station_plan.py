@@ -122,3 +122,30 @@ def test_the_lead_driving_past_a_placed_barrel_too_close_is_reported():
     assert all(st.result.validation["ok"] for st in p.steps)          # each step alone is fine
     assert not p.report["ok"]
     assert any(m.startswith("the whole plan: lead clearance: barrel 1") for m in p.report["problems"]), p.report
+
+
+def test_a_lead_that_stops_only_where_it_must(highway45):
+    """mode 'drive': each step begins once the laser is inside its common interval, the laser never leaves it while
+    the step runs, the lead keeps its speed and acceleration limits, and the whole motion is valid and shorter."""
+    sc, stop = highway45
+    p = plan_with_stations(sc, mode="drive")
+    assert p.report["ok"], p.report["problems"]
+    assert p.report["timeline"]["ok"] and p.duration_s < stop.duration_s
+    ts, xs = p.track
+    v = np.diff(xs) / np.diff(ts)
+    assert v.min() >= 0.0 and v.max() <= sc.lead.max_speed + 1e-9
+    assert np.abs(np.diff(v) / np.diff(ts)[1:]).max() <= sc.lead.max_accel * (1 + 1e-6)
+    offset = sc.lead.laser_pose_at(0.0)[0]
+    index = {i: b for b, i in enumerate(sorted(p.targets))}
+    for st in p.steps:
+        lo = max(p.stations.intervals[index[i], 0] for i in st.barrels)
+        hi = min(p.stations.intervals[index[i], 1] for i in st.barrels)
+        during = (ts >= st.start_s) & (ts <= st.end_s)
+        laser_x = xs[during] + offset
+        assert laser_x.min() >= lo - 1e-6 and laser_x.max() <= hi + 1e-6, st.station
+    starts = [st.start_s for st in p.steps]
+    assert starts == sorted(starts)
+    with pytest.raises(ValueError, match="deployment along"):
+        plan_with_stations(sc, mode="drive", retrieve=True)
+    with pytest.raises(ValueError, match="mode must be one of stop, drive"):
+        plan_with_stations(sc, mode="fly")
