@@ -238,11 +238,8 @@ def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: 
         if all(b is not None for b in begin) and not running and x >= x_end - ARRIVED_M:
             break
         room, a = barrier - x, lead.max_accel
-
-        def stops_in(speed):            # braking from `speed` after one more step of it stays short of the barrier
-            return room - speed * DRIVE_DT >= 0.5 * speed * speed / a + speed * DRIVE_DT
         faster = min(lead.max_speed, v + a * DRIVE_DT)
-        v = faster if stops_in(faster) else v if stops_in(v) else max(0.0, v - a * DRIVE_DT)
+        v = faster if _stops_in(room, faster, a) else v if _stops_in(room, v, a) else max(0.0, v - a * DRIVE_DT)
         x = min(x + v * DRIVE_DT, barrier) if room > 0 else x
         if t > 1e5:
             raise RuntimeError("drive-through: the lead's drive did not end (a defect)")
@@ -254,6 +251,11 @@ def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: 
     out = [replace(st, start_s=b, drive_s=0.0, vehicle_x=float(np.interp(b, ts, xs)))
            for st, b in zip(steps, begin, strict=True)]
     return out, (np.asarray(ts), np.asarray(xs))
+
+
+def _stops_in(room: float, speed: float, accel: float) -> bool:
+    """Whether, after one more time step at `speed`, braking at `accel` still stops within `room` (m)."""
+    return room - speed * DRIVE_DT >= 0.5 * speed * speed / accel + speed * DRIVE_DT
 
 
 def _plan_step(scenario: Scenario, pose: tuple, starts: dict, targets: dict, standing: dict) -> PlanResult:
