@@ -141,6 +141,36 @@ def flush_reliable(node, timeout: float = FLUSH_TIMEOUT) -> list[str]:
     return late
 
 
+TEARDOWN_LIMIT = 2.0  # s: the longest destroy_node and rclpy.try_shutdown may take at exit (they take 0.04-0.4 s)
+
+
+def _teardown_guard(name: str, code: int, limit: float = TEARDOWN_LIMIT):
+    """Bound the DDS teardown at exit. destroy_node or rclpy.try_shutdown has hung now and then after the flush (seen
+    in five runs since 2026-12-15, cause not found), until the supervisor's SIGTERM made a finished run fail. After
+    `limit` s, faulthandler (a C thread, which needs no interpreter lock) writes every thread's stack to stderr, the
+    diagnosis; then, if the interpreter is free, the process ends with `code`: everything was flushed before, the OS
+    frees the rest, and stderr names the exit. Returns a cancel() callable."""
+    import faulthandler
+    import os
+    import sys
+    import threading
+
+    def hung():
+        print(f"[{name}] teardown hung for {limit:g} s in destroy_node or rclpy shutdown (stacks above); exiting "
+              f"without it", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(code)
+    faulthandler.dump_traceback_later(limit, exit=False, file=sys.stderr)
+    timer = threading.Timer(limit + 0.2, hung)
+    timer.daemon = True
+    timer.start()
+
+    def cancel():
+        timer.cancel()
+        faulthandler.cancel_dump_traceback_later()
+    return cancel
+
+
 def run_node(make_node, args=None, name: str = "rsb") -> int:
     """Standard main(): init, build the node, spin until SIGINT/SIGTERM, destroy it and shut down cleanly."""
     import sys
@@ -179,6 +209,8 @@ def run_node(make_node, args=None, name: str = "rsb") -> int:
             except Exception as exc:  # noqa: BLE001 - best effort at exit
                 print(f"[{name}] flush at exit failed: {exc}", file=sys.stderr, flush=True)
             print(f"[{name}] flushed in {time.monotonic() - t0:.2f} s; destroying the node", file=sys.stderr, flush=True)
+        cancel_guard = _teardown_guard(name, code)
+        if node is not None:
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - best effort at exit
@@ -186,6 +218,7 @@ def run_node(make_node, args=None, name: str = "rsb") -> int:
         t1 = time.monotonic()
         print(f"[{name}] node destroyed; shutting rclpy down", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
+        cancel_guard()
         print(f"[{name}] stopped: flushed and destroyed in {t1 - t0:.2f} s, rclpy shut down in {time.monotonic() - t1:.2f} s",
               file=sys.stderr, flush=True)
     sys.stdout.flush()
