@@ -159,3 +159,15 @@ def test_rsb_plan_plans_a_moving_lead_from_stations(tmp_path):
     assert "(stopping only where it must)" in drive.stdout
     refused = rsb("plan", REPO / "scenarios" / "highway_45mph.yaml", "--drive", "--retrieve")
     assert refused.returncode == 1 and "deployment along +x only" in refused.stderr
+
+
+def test_scenario_generate_names_barrels_hidden_where_they_start(tmp_path):
+    """Two staging rows (over 20 barrels) hide part of the far row from the laser: the file is written (plans do not
+    need it), and a note names them; one row hides none."""
+    from rsb_experiments.scenes import closure_scene, hidden_at_start
+    many = rsb("scenario", "generate", "--barrels", 40, "-o", tmp_path / "c40.yaml", check=True)
+    assert "note: barrels [" in many.stderr and "hidden from the laser" in many.stderr
+    few = rsb("scenario", "generate", "--barrels", 10, "-o", tmp_path / "c10.yaml", check=True)
+    assert "hidden" not in few.stderr
+    assert hidden_at_start(closure_scene(20, per_row=20)) == []
+    assert len(hidden_at_start(closure_scene(40))) > 0

@@ -31,21 +31,12 @@ from .bench_plan import PACKED_SPACING  # noqa: E402  (m: a closure that does no
 def scene(n: int) -> dict:
     """The closure scene of N barrels staged in one row on the shoulder (1.0 m spacing, else packed at 0.9 m), each
     barrel detectable at its start (in two rows, the lane-side row hides a quarter of a 40-barrel group)."""
-    import math
-
-    import numpy as np
-
-    from rsb_experiments.scenes import closure_scene
-    from rsb_lead.localization.params import DEFAULTS
-    from rsb_lead.localization.visibility import cast_visible_beams
+    from rsb_experiments.scenes import closure_scene, hidden_at_start
     try:
         doc = closure_scene(n, per_row=n)
     except ValueError:
         doc = closure_scene(n, spacing=PACKED_SPACING, per_row=n)
-    xy = np.array([b["pose"][:2] for b in doc["barrels"]])
-    beams = [cast_visible_beams(doc["laser"]["pose"], xy[i], np.delete(xy, i, axis=0), require_centre=True,
-                                resolution=math.radians(doc["laser"]["resolution_deg"])) for i in range(n)]
-    hidden = [i + 1 for i, b in enumerate(beams) if b < DEFAULTS.min_beams]
+    hidden = hidden_at_start(doc)
     if hidden:
         raise ValueError(f"{n} barrels: barrels {hidden} are not detectable at their starts")
     return doc

@@ -232,6 +232,10 @@ def _scenario(args) -> int:
         print(f"rsb scenario generate: error: {exc}", file=sys.stderr)
         return 1
     print(f"{args.output}: {what}")
+    hidden = scenes.hidden_at_start(doc) if "pose" in doc["laser"] else []
+    if hidden:
+        print(f"rsb scenario generate: note: barrels {hidden} are hidden from the laser where they start, so the "
+              f"lead cannot identify them in a run (plans are not affected); one row holds up to 20 barrels", file=sys.stderr)
     return 0
 
 

@@ -246,6 +246,19 @@ def highway_scene(speed_mph: float, n: int, layout: dict | None = None, lanes: i
     return doc
 
 
+def hidden_at_start(doc: dict) -> list[int]:
+    """Ids of the barrels of a fixed-laser scene that the lead cannot detect where they start: fewer than min_beams
+    beams reach them past the others (identification would fail). Two staging rows hide part of the far row."""
+    from rsb_lead.localization.params import DEFAULTS
+    from rsb_lead.localization.visibility import cast_visible_beams
+    xy = np.array([b["pose"][:2] for b in doc["barrels"]], dtype=float)
+    res = math.radians(doc["laser"]["resolution_deg"])
+    beams = [cast_visible_beams(doc["laser"]["pose"], xy[i], np.delete(xy, i, axis=0), require_centre=True,
+                                resolution=res, max_range=doc["laser"].get("max_range", 32.0))
+             for i in range(len(xy))]
+    return [int(b["id"]) for b, n in zip(doc["barrels"], beams, strict=True) if n < DEFAULTS.min_beams]
+
+
 def scenario_of(doc: dict, source: str = "<generated>"):
     """The loader's Scenario of a generated document (it must pass every check a file does)."""
     return load_scenario_dict(doc, source)
