@@ -49,11 +49,7 @@ def _stationed(scenario, args) -> int:
     from rsb_lead.station_plan import plan_with_stations
     retrieve = bool(getattr(args, "retrieve", False))
     mode = "drive" if getattr(args, "drive", False) else "stop"
-    try:
-        p = plan_with_stations(scenario, retrieve=retrieve, mode=mode)
-    except ValueError as exc:
-        print(f"rsb plan: {exc}", file=sys.stderr)
-        return 1
+    p = plan_with_stations(scenario, retrieve=retrieve, mode=mode)     # its errors: main_plan's, in one line
     r = p.report
     if not r["ok"]:
         print("rsb plan: the stationed plan fails validation: " + "; ".join(r["problems"]), file=sys.stderr)
