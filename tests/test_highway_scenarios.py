@@ -12,7 +12,7 @@ from rsb_experiments.scenes import HIGHWAY_LAYOUTS, highway_scene, scenario_of
 from rsb_lead import formation
 from rsb_lead.station_plan import plan_with_stations
 
-from conftest import REPO
+from conftest import REPO, rsb
 
 SHIPPED = {45: (REPO / "scenarios" / "highway_45mph.yaml", 20), 65: (REPO / "scenarios" / "highway_65mph.yaml", 40)}
 
@@ -46,3 +46,27 @@ def test_the_65_mph_closure_of_40_devices_is_planned_from_stations():
     assert sorted(i for st in p.steps for i in st.barrels) == sc.barrel_ids()
     print(f"65 mph, 40 devices: {p.report['stations']} stations, {p.duration_s:.0f} s "
           f"({p.lead_drive_s:.0f} s of it driving)")
+
+
+def test_the_45_mph_closure_is_deployed_in_process_from_the_stations():
+    """The nodes' code without DDS (rsb_experiments.highway): the lead drives to each station, deploys its barrels from
+    their drop tracks with the laser there, and drives on; the closure ends within the field test's 5 cm."""
+    from rsb_experiments.highway import run_highway
+    sc = load_scenario(SHIPPED[45][0])
+    r = run_highway(sc, seed=3)
+    assert r.phase == "done", r.reason
+    assert r.stations == 10 and sorted(r.final_errors) == sc.barrel_ids()
+    assert max(r.final_errors.values()) <= 0.05, r.final_errors
+    assert r.collisions == 0 and r.work_area_violations == 0
+    assert r.min_separation_m >= sc.robot.safety_distance
+    print(f"45 mph in process: {r.time_s:.1f} s ({r.per_device_s:.1f} s per device), max final error "
+          f"{max(r.final_errors.values()) * 100:.1f} cm")
+
+
+def test_rsb_campaign_runs_a_highway_closure_by_seeds(tmp_path):
+
+    out = tmp_path / "c.json"
+    proc = rsb("campaign", "--scenario", SHIPPED[45][0], "--runs", 1, "--first-seed", 5, "--json", out, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "1 closures (highway-45mph-20, 20 devices from 10 stations, seeds 5..5)" in proc.stdout
+    assert "completed:              1 / 1" in proc.stdout

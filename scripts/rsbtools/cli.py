@@ -34,8 +34,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="serve it on a Foxglove WebSocket at ws://127.0.0.1:PORT while it runs (docs/live-view.md)")
     d.add_argument("--port", type=int, default=8765, help="--live: the WebSocket port (default 8765; 0: any free one)")
 
-    cp = sub.add_parser("campaign", help="the field test in process over N seeded shoulder placements")
+    cp = sub.add_parser("campaign", help="the field test in process over N seeded shoulder placements (a scenario "
+                        "with a lead block: its full-size closure over N seeds, station by station)")
     cp.add_argument("--runs", type=int, default=50)
+    cp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed + runs - 1 (default 1)")
     cp.add_argument("--scenario", default=str(paths.FIELD_TEST_SCENARIO))
     cp.add_argument("--max-time", type=float, default=150.0, help="sim seconds per run at most (default 150)")
     cp.add_argument("--json", default=None)

@@ -81,8 +81,11 @@ def main_campaign(args) -> int:
         print(f"rsb campaign: error: --runs must be >= 1, got {args.runs}", file=sys.stderr)
         return 1
     base = load_scenario(args.scenario)
+    if base.lead is not None:
+        return _highway_campaign(base, args)
     rows = []
-    for seed in tqdm(range(1, args.runs + 1), desc="field tests", unit="run"):
+    seeds = range(args.first_seed, args.first_seed + args.runs)
+    for seed in tqdm(seeds, desc="field tests", unit="run"):
         sc = random_shoulder(base, seed)
         plant, errors = configured_plant(seed=seed)
         r = run_field_test(sc, plant, errors, configured_controller(), max_time=args.max_time)
@@ -102,7 +105,7 @@ def main_campaign(args) -> int:
                "max_final_error_m": max((r["max_final_error_m"] for r in done), default=math.nan),
                "completion_over_lower_bound_median": float(np.median(ratios)) if ratios else None,
                "completion_over_lower_bound_worst": max(ratios) if ratios else None}
-    print(f"\n{summary['runs']} field tests ({base.name}, seeded shoulder placements 1..{args.runs}):")
+    print(f"\n{summary['runs']} field tests ({base.name}, seeded shoulder placements {seeds[0]}..{seeds[-1]}):")
     print(f"  completed:              {summary['completed']} / {summary['runs']}")
     print(f"  collisions:             {summary['collisions']}")
     print(f"  work-area violations:   {summary['work_area_violations']}")
@@ -114,6 +117,48 @@ def main_campaign(args) -> int:
     if ratios:
         print(f"  completion / lower bound: median {summary['completion_over_lower_bound_median']:.2f}, "
               f"worst {summary['completion_over_lower_bound_worst']:.2f}")
+    for r in rows:
+        if r["phase"] != "done":
+            print(f"  seed {r['seed']}: {r['phase']}: {r['reason']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"summary": summary, "runs": rows}, indent=1))
+        print(f"JSON written to {args.json}")
+    return 0 if summary["completed"] == summary["runs"] and not summary["collisions"] else 1
+
+
+def _highway_campaign(base, args) -> int:
+    """A scenario with a lead that drives the shoulder: N seeds of its full-size closure deployed station by station
+    in process (rsb_experiments.highway); the seed draws the plant's errors, the laser's noise and the drops."""
+    from tqdm import tqdm
+
+    from rsb_experiments.highway import SERIAL_CONE_MACHINE_S, run_highway
+
+    from .experiments import configured_controller, configured_plant
+    rows = []
+    seeds = range(args.first_seed, args.first_seed + args.runs)
+    for seed in tqdm(seeds, desc="closures", unit="run"):
+        plant, errors = configured_plant(seed=seed)
+        r = run_highway(base, seed, plant, errors, controller=configured_controller())
+        rows.append({"seed": seed, "phase": r.phase, "reason": r.reason, "time_s": r.time_s,
+                     "per_device_s": r.per_device_s, "stations": r.stations,
+                     "max_final_error_m": max(r.final_errors.values()), "min_separation_m": r.min_separation_m,
+                     "collisions": r.collisions, "work_area_violations": r.work_area_violations})
+    done = [r for r in rows if r["phase"] == "done"]
+    summary = {"runs": len(rows), "completed": len(done), "collisions": sum(r["collisions"] for r in rows),
+               "work_area_violations": sum(r["work_area_violations"] for r in rows),
+               "min_separation_m": min(r["min_separation_m"] for r in rows),
+               "max_final_error_m": max((r["max_final_error_m"] for r in done), default=math.nan),
+               "time_s_max": max(r["time_s"] for r in rows), "per_device_s_max": max(r["per_device_s"] for r in rows)}
+    n = len(base.barrels)
+    print(f"\n{summary['runs']} closures ({base.name}, {n} devices from {rows[0]['stations']} stations, seeds "
+          f"{seeds[0]}..{seeds[-1]}):")
+    print(f"  completed:              {summary['completed']} / {summary['runs']}")
+    print(f"  collisions:             {summary['collisions']}")
+    print(f"  work-area violations:   {summary['work_area_violations']}")
+    print(f"  min separation:         {summary['min_separation_m']:.2f} m")
+    print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (goal 10)")
+    print(f"  deployment time:        at most {summary['time_s_max']:.1f} s, {summary['per_device_s_max']:.1f} s per "
+          f"device (a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s)")
     for r in rows:
         if r["phase"] != "done":
             print(f"  seed {r['seed']}: {r['phase']}: {r['reason']}")

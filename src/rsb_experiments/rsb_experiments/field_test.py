@@ -59,10 +59,8 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
     dep.start(0.0)
     deployed = None                     # the deployment's result once retrieval started
     seq = {i: 0 for i in ids}
-    index = {i: k for k, i in enumerate(ids)}
     radius = scenario.robot.radius
     times, truth = [], []
-    angles = lp.angles()
     done_at = None
     while h.t < max_time:
         now = h.t
@@ -75,25 +73,7 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
             back = with_targets(scenario, {b.id: b.pose[:2] for b in scenario.barrels})
             dep = Deployment(ids, deploy, _planner_now(back, cfg), scenario.world.work_area)
             dep.start(now, deployed.tracks)
-        circles = np.vstack([np.column_stack([h.plant.pose[:, :2], np.full(len(ids), radius)]), circles_w])
-        ranges = scan(scenario.laser.pose, lp, circles, segments, rng)
-        res = loc.detect(ranges, float(angles[0]), float(angles[-1]), math.radians(lp.resolution_deg), lp.min_range,
-                         lp.max_range)
-        for k, i in enumerate(ids):
-            dep.on_odom(i, ctls[k].odom_continuous.pose, now, (0.0, 0.0))     # no radio: never late
-        dep.on_scan(now, res.detections)
-        for cmd in dep.tick(now):
-            seq[cmd.barrel_id] += 1
-            rec = command_record(cmd.barrel_id, seq[cmd.barrel_id], cmd.mode, cmd.measured, cmd.waypoint,
-                                 cmd.duration, use_waypoint_yaw=cmd.use_waypoint_yaw, relative=cmd.relative,
-                                 law=cmd.time_law, reset_pose=cmd.reset_pose)
-            verdict = ctls[index[cmd.barrel_id]].on_command(now, rec)
-            if verdict.accepted:
-                dep.on_acknowledged(cmd.barrel_id, now)
-            else:
-                dep.on_refused(cmd.barrel_id, now, verdict.detail)
-        for k, i in enumerate(ids):
-            dep.on_status(now, i, ctls[k].fault_flags)
+        lead_period(h, dep, ctls, ids, seq, scenario.laser.pose, lp, loc, circles_w, segments, radius, rng)
         h.run(h.control_period)
         if trace is not None:
             trace(h, dep)
@@ -114,6 +94,37 @@ def run_field_test(scenario, plant: PlantParams = PlantParams(), errors: Odometr
     return FieldResult(dep.phase, dep.reason, h.t, figs["final_error_m"], figs["max_deviation_m"],
                        figs["min_separation_m"], figs["collisions"], figs["work_area_violations"],
                        dep.plan.plan.makespan if dep.plan else None, bound, completion, dep.max_deviation)
+
+
+def lead_period(h: Harness, dep: Deployment, ctls: list, ids: list, seq: dict, laser_pose, lp: LaserParams,
+                loc: Localizer, circles_w, segments, radius: float, rng, commanded=None) -> None:
+    """One control period of the lead, at the harness's time: the scan from laser_pose (every barrel of the plant and
+    the world), its detections and the barrels' odometry to the deployment, its commands straight to the barrels'
+    controllers (no radio) with their verdicts, and their fault flags. commanded: the ids the deployment commands
+    (default all)."""
+    now = h.t
+    mine = ids if commanded is None else [i for i in ids if i in set(commanded)]
+    index = {i: k for k, i in enumerate(ids)}
+    circles = np.vstack([np.column_stack([h.plant.pose[:, :2], np.full(len(ids), radius)]), circles_w])
+    ranges = scan(laser_pose, lp, circles, segments, rng)
+    angles = lp.angles()
+    res = loc.detect(ranges, float(angles[0]), float(angles[-1]), math.radians(lp.resolution_deg), lp.min_range,
+                     lp.max_range)
+    for i in mine:
+        dep.on_odom(i, ctls[index[i]].odom_continuous.pose, now, (0.0, 0.0))     # no radio: never late
+    dep.on_scan(now, res.detections)
+    for cmd in dep.tick(now):
+        seq[cmd.barrel_id] += 1
+        rec = command_record(cmd.barrel_id, seq[cmd.barrel_id], cmd.mode, cmd.measured, cmd.waypoint,
+                             cmd.duration, use_waypoint_yaw=cmd.use_waypoint_yaw, relative=cmd.relative,
+                             law=cmd.time_law, reset_pose=cmd.reset_pose)
+        verdict = ctls[index[cmd.barrel_id]].on_command(now, rec)
+        if verdict.accepted:
+            dep.on_acknowledged(cmd.barrel_id, now)
+        else:
+            dep.on_refused(cmd.barrel_id, now, verdict.detail)
+    for i in mine:
+        dep.on_status(now, i, ctls[index[i]].fault_flags)
 
 
 def _planner_now(scenario, cfg):

@@ -615,6 +615,20 @@ class Deployment:
                 return
 
 
+DROP_YAW_SIGMA = math.radians(3.0)   # rad: the heading of a barrel as the lead's unloader sets it down
+
+
+def dropped_track(xy, yaw: float, odom=None, now: float = 0.0, yaw_sigma: float = DROP_YAW_SIGMA) -> BarrelTrack:
+    """The track of a barrel the lead set down itself (issue 13): its identity and pose are known from the drop, so it
+    is not identified again; Deployment.start(now, tracks) plans from it. odom: the barrel's odometry then."""
+    tr = BarrelTrack(fix=(float(xy[0]), float(xy[1])), fix_time=now)
+    if odom is not None:
+        tr.odom, tr.odom_yaw, tr.odom_at_fix = tuple(odom), float(odom[2]), tuple(odom)
+    tr.heading.heading, tr.heading.variance = float(yaw), yaw_sigma ** 2
+    tr.heading.update(tr.fix, tr.odom_yaw)
+    return tr
+
+
 def _heading_from_nudge(tr: BarrelTrack, moved) -> None:
     """A fresh heading estimate from a nudge straight ahead that moved the fix by `moved` (identification, 6.3)."""
     tr.heading = HeadingEstimator()

@@ -258,11 +258,16 @@ def _stops_in(room: float, speed: float, accel: float) -> bool:
     return room - speed * DRIVE_DT >= 0.5 * speed * speed / accel + speed * DRIVE_DT
 
 
+def step_scenario(scenario: Scenario, pose: tuple, targets: dict) -> Scenario:
+    """One station's problem as a fixed-laser scenario: its barrels only, their targets given, the laser at `pose`."""
+    return replace(scenario, barrels=tuple(b for b in scenario.barrels if b.id in targets),
+                   targets=tuple(TargetSpec(i, tuple(t)) for i, t in targets.items()), lane_closure=None,
+                   laser=replace(scenario.laser, pose=tuple(pose)), lead=None, moving_zone=None)
+
+
 def _plan_step(scenario: Scenario, pose: tuple, starts: dict, targets: dict, standing: dict) -> PlanResult:
     """The chapter-3 plan of one station's barrels with the laser at `pose`; the standing barrels occlude."""
-    sub = replace(scenario, barrels=tuple(b for b in scenario.barrels if b.id in starts),
-                  targets=tuple(TargetSpec(i, tuple(t)) for i, t in targets.items()), lane_closure=None,
-                  laser=replace(scenario.laser, pose=pose), lead=None, moving_zone=None)
+    sub = step_scenario(scenario, pose, targets)
     circles = tuple(WorldFeature(kind="circle", center=tuple(map(float, p[:2])), radius=scenario.robot.radius,
                                  label=f"barrel {i}") for i, p in sorted(standing.items()))
     return plan_scenario(sub, config_for(sub), starts=starts, features=scenario.world.features + circles)
