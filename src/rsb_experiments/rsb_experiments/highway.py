@@ -76,6 +76,7 @@ def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), err
     lp = LaserParams(resolution_deg=scenario.laser.resolution_deg, max_range=scenario.laser.max_range)
     circles_w, segments = world_geometry(scenario.world.features)
     seq = {i: 0 for i in ids}
+    index = {i: k for k, i in enumerate(ids)}
     truth = []
     x_now, phase, reason = lead.start_x, DONE, ""
 
@@ -91,7 +92,6 @@ def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), err
         sub = step_scenario(scenario, st.laser_pose, targets)
         dep = Deployment(list(st.barrels), deploy, _planner_now(sub, config_for(sub, time_law=deploy.time_law)),
                          scenario.world.work_area)
-        index = {i: k for k, i in enumerate(ids)}
         dep.start(h.t, {i: dropped_track(nominal[i][:2], nominal[i][2], ctls[index[i]].odom_continuous.pose, h.t)
                         for i in st.barrels})
         loc = Localizer(st.laser_pose, DetectorParams(radius=radius))

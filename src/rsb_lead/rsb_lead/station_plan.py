@@ -194,13 +194,17 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
             placed[i] = (*end[i], begin[i][2])
     track = None
     if mode == "drive":
-        steps, track = _drive_through(steps, stations, ids, lead, offset, problems)
+        steps, track = _drive_through(steps, stations, ids, lead, offset)
         moves = []
     plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {}, tuple(moves), mode, track)
     samples, laser = timeline(plan, lead)
     whole = validate_samples(samples, config_for(scenario), scenario.world.work_area, scenario.world.features,
                              TIMELINE_DT, laser_poses=laser)
     problems += [f"the whole plan: {p}" for p in whole["problems"]]
+    if whole["min_separation_m"] is not None:          # the whole motion: every pair, whatever the steps' overlap
+        min_sep = min(min_sep, whole["min_separation_m"])
+    if whole["min_beams_on_moving"] is not None:
+        min_beams = whole["min_beams_on_moving"] if min_beams is None else min(min_beams, whole["min_beams_on_moving"])
     summary = {"ok": not problems, "problems": problems, "stations": len(stations.xs), "timeline": whole,
                "min_separation_m": min_sep, "min_beams_on_moving": min_beams,
                "lead_drive_s": plan.lead_drive_s, "duration_s": plan.duration_s,
@@ -212,7 +216,7 @@ DRIVE_DT = 0.01     # s, the time step of the drive-through's speed profile
 ARRIVED_M = 1e-3    # m: the lead has reached its last stop
 
 
-def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: float, problems: list):
+def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: float):
     """The steps re-timed for a lead that stops only where it must: it drives at max_speed and max_accel, a step
     begins when the laser enters its common interval (every point of its barrels covered), and the laser never
     passes the far end of the interval of a step still under way, nor of the next step to begin (it brakes to
