@@ -117,13 +117,7 @@ def main_campaign(args) -> int:
     if ratios:
         print(f"  completion / lower bound: median {summary['completion_over_lower_bound_median']:.2f}, "
               f"worst {summary['completion_over_lower_bound_worst']:.2f}")
-    for r in rows:
-        if r["phase"] != "done":
-            print(f"  seed {r['seed']}: {r['phase']}: {r['reason']}")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"summary": summary, "runs": rows}, indent=1))
-        print(f"JSON written to {args.json}")
-    return 0 if summary["completed"] == summary["runs"] and not summary["collisions"] else 1
+    return _campaign_end(rows, summary, args)
 
 
 def _highway_campaign(base, args) -> int:
@@ -159,6 +153,11 @@ def _highway_campaign(base, args) -> int:
     print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (goal 10)")
     print(f"  deployment time:        at most {summary['time_s_max']:.1f} s, {summary['per_device_s_max']:.1f} s per "
           f"device (a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s)")
+    return _campaign_end(rows, summary, args)
+
+
+def _campaign_end(rows: list, summary: dict, args) -> int:
+    """A campaign's last lines: each seed that did not finish and why, the JSON if asked; 0 if all done, no contact."""
     for r in rows:
         if r["phase"] != "done":
             print(f"  seed {r['seed']}: {r['phase']}: {r['reason']}")
