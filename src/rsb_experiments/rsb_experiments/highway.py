@@ -25,10 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from rsb_barrel.local_controller import ControllerConfig, LocalController
-from rsb_common.geometry import points_in_polygon
-from rsb_common.lead_motion import profile_time
 from rsb_common.raycast import world_geometry
 from rsb_lead.deployment import DONE, FAILED, STOPPED, DeployConfig, Deployment, dropped_track
+from rsb_lead.field_metrics import field_figures
 from rsb_lead.localization import DetectorParams, Localizer
 from rsb_lead.planner import config_for
 from rsb_lead.station_plan import plan_with_stations, step_scenario
@@ -52,8 +51,8 @@ class HighwayResult:
     stations: int
     final_errors: dict            # id -> m, true position to target
     min_separation_m: float       # true centres, whole run
-    collisions: int               # pairs of barrels that touched (true centres < 2 radii)
-    work_area_violations: int     # samples of a barrel centre outside the work area
+    collisions: int               # contacts (true centres < 2 radii), counted as the field test does (field_figures)
+    work_area_violations: int     # a barrel centre leaving the work area, likewise
 
     @property
     def per_device_s(self) -> float:
@@ -66,7 +65,7 @@ def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), err
     plan = plan_with_stations(scenario)
     if not plan.report["ok"]:
         raise ValueError(f"{scenario.source}: the stationed plan is invalid: {'; '.join(plan.report['problems'])}")
-    lead, ids, radius = scenario.lead, scenario.barrel_ids(), scenario.robot.radius
+    ids, radius = scenario.barrel_ids(), scenario.robot.radius
     rng = np.random.default_rng(seed)
     nominal = {b.id: tuple(b.pose) for b in scenario.barrels}
     landed = [(x + rng.uniform(-DROP_JITTER_M, DROP_JITTER_M), y + rng.uniform(-DROP_JITTER_M, DROP_JITTER_M),
@@ -77,17 +76,17 @@ def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), err
     circles_w, segments = world_geometry(scenario.world.features)
     seq = {i: 0 for i in ids}
     index = {i: k for k, i in enumerate(ids)}
-    truth = []
-    x_now, phase, reason = lead.start_x, DONE, ""
+    times, truth = [], []
+    phase, reason = DONE, ""
 
     def advance(seconds: float) -> None:
         for _ in range(round(seconds / h.control_period)):
             h.run(h.control_period)
+            times.append(h.t)
             truth.append(h.plant.pose[:, :2].copy())
 
     for st in plan.steps:
-        advance(profile_time(abs(st.vehicle_x - x_now), lead.max_speed, lead.max_accel))       # the lead drives
-        x_now = st.vehicle_x
+        advance(st.drive_s)                             # the lead drives to the station (the plan's own time)
         targets = {i: plan.targets[i] for i in st.barrels}
         sub = step_scenario(scenario, st.laser_pose, targets)
         dep = Deployment(list(st.barrels), deploy, _planner_now(sub, config_for(sub, time_law=deploy.time_law)),
@@ -106,28 +105,8 @@ def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), err
             phase = dep.phase
             reason = f"station {st.station}: {dep.reason or f'not done within {STEP_TIMEOUT_S:g} s'}"
             break
-    pose = h.plant.pose
-    final = {i: float(math.dist(pose[index[i], :2], plan.targets[i])) for i in ids}
-    track = np.array(truth) if truth else pose[None, :, :2]
-    sep = _min_separation(track)
-    outside = int((~points_in_polygon(track.reshape(-1, 2), scenario.world.work_area)).sum())
-    return HighwayResult(phase, reason, h.t, len(plan.steps), final, sep, _contacts(track, 2 * radius), outside)
-
-
-def _min_separation(track: np.ndarray) -> float:
-    """Least centre distance of any two barrels over the samples (T, N, 2)."""
-    n = track.shape[1]
-    best = math.inf
-    for a in range(n - 1):
-        d = np.linalg.norm(track[:, a + 1:] - track[:, a:a + 1], axis=-1)
-        best = min(best, float(d.min()))
-    return best
-
-
-def _contacts(track: np.ndarray, touch: float) -> int:
-    """Pairs of barrels whose centres ever came within `touch` m."""
-    n, pairs = track.shape[1], 0
-    for a in range(n - 1):
-        d = np.linalg.norm(track[:, a + 1:] - track[:, a:a + 1], axis=-1)
-        pairs += int((d.min(axis=0) < touch).sum())
-    return pairs
+    track = np.array(truth)
+    figs = field_figures(times, {i: track[:, index[i]] for i in ids}, {}, plan.targets, (math.inf, math.inf),
+                         scenario.world.work_area, radius)
+    return HighwayResult(phase, reason, h.t, len(plan.steps), figs["final_error_m"], figs["min_separation_m"],
+                         figs["collisions"], figs["work_area_violations"])

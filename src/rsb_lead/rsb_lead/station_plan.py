@@ -84,8 +84,12 @@ class StationedPlan:
     retrieve: bool
     report: dict                  # ok, problems, min_separation_m, min_beams_on_moving, per-step figures
     moves: tuple = ()             # LeadMove, in time order: where the lead is at any time ("stop")
-    mode: str = "stop"            # "stop": it stands at each station; "drive": it stops only where it must
     track: tuple | None = None    # ("drive") (times s, vehicle x m): the lead's sampled drive
+
+    @property
+    def mode(self) -> str:
+        """"stop": the lead stands at each station; "drive": it stops only where it must (it has a sampled track)."""
+        return "stop" if self.track is None else "drive"
 
     @property
     def duration_s(self) -> float:
@@ -139,11 +143,11 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
     interval of a step still under way (_drive_through); steps may overlap in time."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if mode == "drive" and (retrieve or (scenario.lead is not None and scenario.lead.heading != 0.0)):
-        raise ValueError("mode 'drive' plans a deployment along +x only (lead.heading 0)")
     lead = scenario.lead
     if lead is None:
         raise ValueError(f"{scenario.source}: the scenario has no lead block (a fixed laser plans with plan_scenario)")
+    if mode == "drive" and (retrieve or lead.heading != 0.0):
+        raise ValueError("mode 'drive' plans a deployment along +x only (lead.heading 0)")
     drops = starts or {b.id: tuple(b.pose) for b in scenario.barrels}
     targets = closure_targets(scenario, drops)
     if retrieve:      # from the targets back to the drop spots, facing as they were dropped
@@ -196,7 +200,7 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
     if mode == "drive":
         steps, track = _drive_through(steps, stations, ids, lead, offset)
         moves = []
-    plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {}, tuple(moves), mode, track)
+    plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {}, tuple(moves), track)
     samples, laser = timeline(plan, lead)
     whole = validate_samples(samples, config_for(scenario), scenario.world.work_area, scenario.world.features,
                              TIMELINE_DT, laser_poses=laser)
