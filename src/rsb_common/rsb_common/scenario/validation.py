@@ -206,28 +206,24 @@ def _parse_goal(
     barrel_ids: list[int] | None,
     area: tuple[Point, ...] | None,
     safety_distance: float | None,
-) -> tuple[tuple[TargetSpec, ...] | None, LaneClosure | None]:
+    max_speed: float | None,
+) -> tuple[tuple[TargetSpec, ...] | None, LaneClosure | None, MovingZone | None]:
     kinds = ("targets", "lane_closure")
     m = c.mapping(value, "goal", optional=(*kinds, "moving_zone"))
     if m is None:
-        return None, None
+        return None, None, None
     present = [kind for kind in kinds if kind in m]
     if len(present) != 1:
         c.report("goal", f"expected exactly one of 'targets' or 'lane_closure', got {'both' if present else 'neither'}")
-        # (goal.moving_zone, with a lane closure, is parsed by _parse_goal_moving_zone)
     targets = _parse_targets(c, m["targets"], barrel_ids, area, safety_distance) if "targets" in m else ()
     lane_closure = _parse_lane_closure(c, m["lane_closure"]) if "lane_closure" in m else None
-    return targets, lane_closure
-
-
-def _parse_goal_moving_zone(c: _Checker, value: Any, max_speed: float | None) -> MovingZone | None:
-    """goal.moving_zone, which advances a lane closure (and needs one)."""
-    if not isinstance(value, dict) or "moving_zone" not in value:
-        return None
-    if "lane_closure" not in value:
-        c.report("goal.moving_zone", "a moving zone advances a lane closure: give goal.lane_closure with it")
-        return None
-    return _parse_moving_zone(c, value["moving_zone"], max_speed)
+    moving_zone = None
+    if "moving_zone" in m:                  # it advances a lane closure, and needs one
+        if "lane_closure" not in m:
+            c.report("goal.moving_zone", "a moving zone advances a lane closure: give goal.lane_closure with it")
+        else:
+            moving_zone = _parse_moving_zone(c, m["moving_zone"], max_speed)
+    return targets, lane_closure, moving_zone
 
 
 def _parse_targets(

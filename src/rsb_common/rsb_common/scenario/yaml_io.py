@@ -13,7 +13,6 @@ from .validation import (
     _field,
     _parse_barrels,
     _parse_goal,
-    _parse_goal_moving_zone,
     _parse_laser,
     _parse_lead,
     _parse_robot,
@@ -57,14 +56,14 @@ def load_scenario_dict(data: dict[str, Any], source: str = "<string>") -> Scenar
     area = world.work_area if world else None
     barrels = _parse_barrels(c, _field(data, "barrels"), area, robot.radius if robot else None)
     barrel_ids = [barrel_id for barrel_id, _ in barrels] if barrels is not None else None
-    targets, lane_closure = _parse_goal(
+    targets, lane_closure, moving_zone = _parse_goal(
         c,
         _field(data, "goal"),
         barrel_ids if barrel_ids is not None and None not in barrel_ids else None,
         area,
         robot.safety_distance if robot else None,
+        robot.max_speed if robot else None,
     )
-    moving_zone = _parse_goal_moving_zone(c, _field(data, "goal", None), robot.max_speed if robot else None)
     if c.problems:
         raise ScenarioError(source, c.problems)
     return Scenario(
