@@ -102,6 +102,8 @@ def ros_env(run_dir: Path, domain_id: int, base: dict | None = None) -> dict:
         RCUTILS_COLORIZED_OUTPUT="0",
         RCUTILS_CONSOLE_OUTPUT_FORMAT="[{severity}] [{time}] [{name}]: {message}",
     )
+    from rsb_common.ros_adapter import NATIVE_STACKS_ENV
+    env[NATIVE_STACKS_ENV] = "1"          # a node whose DDS teardown hangs writes gdb's C stacks to its log
     return env
 
 

@@ -472,7 +472,13 @@ class Supervisor:
         result.wall_s, result.sim_s = time.monotonic() - self.t0, self.sim_t
         if failure is not None:
             raise failure
-        bad = {n: rc for n, rc in result.returncodes.items() if rc not in (0, None)}
+        from rsb_common.ros_adapter import TEARDOWN_HUNG_RC
+        for n, rc in result.returncodes.items():
+            if rc == TEARDOWN_HUNG_RC:      # flushed, then its DDS teardown hung: its own bound ended it (SIGALRM)
+                result.endings[n] = "teardown bound"
+                self.log(f"[rsb run] {n}: its DDS teardown hung after its flush and its own bound ended it "
+                         f"(stacks in {n}.log)")
+        bad = {n: rc for n, rc in result.returncodes.items() if rc not in (0, None, TEARDOWN_HUNG_RC)}
         if bad:
             by_name = {c.name: c for c in self.children}
             tails = "".join(f"\n--- last lines of {n}.log ---\n{by_name[n].tail()}" for n in bad)

@@ -142,16 +142,42 @@ def flush_reliable(node, timeout: float = FLUSH_TIMEOUT) -> list[str]:
 
 
 TEARDOWN_LIMIT = 2.0  # s: the longest destroy_node and rclpy.try_shutdown may take at exit (they take 0.04-0.4 s)
+TEARDOWN_KILL_AFTER = 1.0   # s past the limit: the kernel ends a teardown hung with the interpreter lock held
+TEARDOWN_HUNG_RC = -14      # the return code of a node so ended (killed by its own SIGALRM), after its flush
+
+
+NATIVE_STACKS_ENV = "RSB_TEARDOWN_NATIVE_STACKS"   # "1": a hung teardown also gets gdb's C stacks (rsb run sets it)
+NATIVE_STACKS_LIMIT = 4.0   # s: the longest gdb may hold a hung process stopped
+
+
+def _native_stacks_later(limit: float):
+    """A watcher that, `limit` s from now, has gdb write this process's C stacks (every thread) to its stderr: where
+    in rcl or Fast DDS a teardown hangs, which faulthandler's Python stacks do not show. None without gdb. The
+    process is stopped while gdb reads it; its own SIGALRM ends it after gdb detaches."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    gdb = shutil.which("gdb")
+    if gdb is None:
+        return None
+    # at most NATIVE_STACKS_LIMIT: a supervisor's SIGKILL (rsb run: 8 s after its SIGINT) must not find it stopped
+    script = (f'sleep {limit + 0.1:.3f}; exec timeout -s KILL {NATIVE_STACKS_LIMIT:g} {gdb} -p {os.getpid()} -batch -nx '
+              f'-ex "thread apply all bt" </dev/null')
+    return subprocess.Popen(["sh", "-c", script], stdout=sys.stderr, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
 
 
 def _teardown_guard(name: str, code: int, limit: float = TEARDOWN_LIMIT):
-    """Bound the DDS teardown at exit. destroy_node or rclpy.try_shutdown has hung now and then after the flush (seen
-    in five runs since 2026-12-15, cause not found), until the supervisor's SIGTERM made a finished run fail. After
-    `limit` s, faulthandler (a C thread, which needs no interpreter lock) writes every thread's stack to stderr, the
-    diagnosis; then, if the interpreter is free, the process ends with `code`: everything was flushed before, the OS
-    frees the rest, and stderr names the exit. Returns a cancel() callable."""
+    """Bound the DDS teardown at exit. destroy_node has hung now and then after the flush, inside rclpy's
+    Node.destroy_when_not_in_use (rcl_node_fini), with the interpreter lock held, until the supervisor's signals made a
+    finished run fail. After `limit` s, faulthandler (a C thread, which needs no interpreter lock) writes every
+    thread's stack to stderr, the diagnosis. Then, if the interpreter is free, the process ends with `code`; if not,
+    SIGALRM at its default action ends it TEARDOWN_KILL_AFTER later (TEARDOWN_HUNG_RC), which needs no lock either.
+    Everything was flushed before. Returns a cancel() callable."""
     import faulthandler
     import os
+    import signal
     import sys
     import threading
 
@@ -161,11 +187,21 @@ def _teardown_guard(name: str, code: int, limit: float = TEARDOWN_LIMIT):
         sys.stdout.flush()
         os._exit(code)
     faulthandler.dump_traceback_later(limit, exit=False, file=sys.stderr)
+    native = _native_stacks_later(limit) if os.environ.get(NATIVE_STACKS_ENV) == "1" else None
     timer = threading.Timer(limit + 0.2, hung)
     timer.daemon = True
     timer.start()
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:                                   # signals are set from the main thread only
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.setitimer(signal.ITIMER_REAL, limit + TEARDOWN_KILL_AFTER)
 
     def cancel():
+        if main_thread:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+        if native is not None:
+            native.kill()
+            native.wait()
         timer.cancel()
         faulthandler.cancel_dump_traceback_later()
     return cancel

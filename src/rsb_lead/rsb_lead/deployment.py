@@ -34,6 +34,7 @@ from rsb_msgs.msg import BarrelCommand, BarrelStatus, LeadState
 from . import formation_guard as fg
 from .lead_interfaces import PHASE_NAMES
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
+from .localization.odometry_buffer import OdometryBuffer
 from .travel_scale import TravelScale
 
 # Barrel faults that stop the whole team (BarrelStatus.FAULT_*, kept equal by a test).
@@ -45,7 +46,7 @@ IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE, REPLACE = (PHASE_
     LeadState.PHASE_DONE, LeadState.PHASE_FAILED, LeadState.PHASE_STOPPED, LeadState.PHASE_IDLE,
     LeadState.PHASE_REPLACE))
 ACTIVE = (IDENTIFY, PLAN, EXECUTE, CORRECT, REPLACE)     # a fault or an operator's stop stops these
-MAX_ODOM_LAG = 0.5   # s: odometry older than this is carried by its twist for this long at most (a turn ends)
+MAX_ODOM_LAG = 0.5   # s: past its newest pose, odometry is carried by its twist for this long at most (a turn ends)
 
 
 @dataclass(frozen=True)
@@ -87,9 +88,15 @@ class BarrelTrack:
     heading: HeadingEstimator = field(default_factory=HeadingEstimator)
     odom_yaw: float | None = None
     odom: tuple | None = None         # the barrel's dead reckoning (x, y, yaw) in its continuous odom frame
-    odom_at_fix: tuple | None = None  # its value when the latest fix was taken
+    odom_at_fix: tuple | None = None  # its value at the latest fix's instant (from odom_history)
     odom_stamp: float | None = None   # s, the barrel's stamp of that odometry (it crossed the radio since)
     odom_rates: tuple = (0.0, 0.0)    # (v m/s, omega rad/s): its twist then
+    odom_history: OdometryBuffer = field(default_factory=lambda: OdometryBuffer(max_extrapolation_s=MAX_ODOM_LAG))
+
+    def odom_when(self, t: float) -> tuple | None:
+        """The barrel's odometry (x, y, yaw) at time t: interpolated in its history, carried past its newest pose;
+        the latest odometry taken when there is no history (a track built by hand)."""
+        return self.odom_history.at(t) if len(self.odom_history) else self.odom
     travel: TravelScale = field(default_factory=TravelScale)   # true over dead-reckoned travel (travel_scale)
 
 
@@ -151,6 +158,8 @@ class Deployment:
         """The barrel's reported dead-reckoned pose (x, y, yaw) stamped on its clock, with its twist (v, omega)."""
         if barrel_id in self.tracks:
             tr = self.tracks[barrel_id]
+            if not tr.odom_history.add(stamp, pose, rates):
+                return                                    # not newer than the newest taken: the radio reordered it
             tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
             tr.odom_stamp, tr.odom_rates = float(stamp), (float(rates[0]), float(rates[1]))
 
@@ -192,11 +201,14 @@ class Deployment:
         for i, j in assoc.matches.items():
             tr = self.tracks[i]
             d = self._detections[j]
-            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
+            # the odometry of the scan's instant, not the latest to arrive: that one is a radio delay old, and a
+            # chord's direction paired with an older yaw is a heading error of the turn rate times the delay
+            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom_when(now)
+            yaw = tr.odom_at_fix[2] if tr.odom_at_fix is not None else None
             if self.phase in (EXECUTE, CORRECT):        # identification sets the heading from its own nudges
-                tr.heading.update((d.x, d.y), tr.odom_yaw, reverse=self._reversing(i, now))
+                tr.heading.update((d.x, d.y), yaw, reverse=self._reversing(i, now))
             elif tr.heading.heading is not None:       # follow the odometry's rotation only, restart the chord
-                tr.heading.reanchor((d.x, d.y), tr.odom_yaw)
+                tr.heading.reanchor((d.x, d.y), yaw)
         if self.phase == EXECUTE:
             # A barrel that stopped or veered (a motor cut, a frozen wheel) falls out of the gate around its
             # prediction while it stands where it was last seen: take the unclaimed detection there, so the
@@ -212,7 +224,7 @@ class Deployment:
         for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
                                  radius).items():
             tr, d = self.tracks[i], self._detections[j]
-            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom
+            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom_when(now)
 
     def _guard_scan(self, now: float, assoc) -> None:
         """The formation guard on this scan: find barrels the association lost near their places, judge all."""
@@ -517,27 +529,21 @@ class Deployment:
         return Command(i, BarrelCommand.MODE_HOLD, m, m, 0.0)
 
     def _measured(self, i: int) -> tuple:
-        """The latest fix with the heading estimate; a fix older than a scan or two is carried forward by the
-        barrel's own odometry since it was taken (the lead never sends a stale position as a measurement)."""
+        """The barrel's pose at the latest scan: its latest fix and heading estimate, both of the fix's instant, carried
+        to the scan's instant by its odometry between the two (OdometryBuffer: interpolated, or carried past the newest
+        pose by its twist for MAX_ODOM_LAG at most, as the radio delivers it late). The lead never sends a stale pose as
+        a measurement, and never carries the heading over the radio's delay twice."""
         tr = self.tracks[i]
         heading = tr.heading.heading if tr.heading.heading is not None else 0.0
         x, y = tr.fix
-        carried = self._scan_time - tr.fix_time > 0.15 and tr.odom is not None and tr.odom_at_fix is not None
-        if carried:
-            # the odom frame's displacement since the fix, turned into the map frame by the heading estimate
-            rot = heading - tr.odom[2]
-            dx, dy = tr.odom[0] - tr.odom_at_fix[0], tr.odom[1] - tr.odom_at_fix[1]
-            x += math.cos(rot) * dx - math.sin(rot) * dy
-            y += math.sin(rot) * dx + math.cos(rot) * dy
-        # The heading follows the odometry's yaw, which the radio delivers late: carry it (and a carried position)
-        # to the latest scan with the odometry's own twist. Unextrapolated, a barrel turning at 65 deg/s as a period
-        # began was sent a heading 20 deg old, drove its whole period on it, and tripped its discrepancy check.
-        lag = min(max(self._scan_time - tr.odom_stamp, 0.0), MAX_ODOM_LAG) if tr.odom_stamp is not None else 0.0
-        v, w = tr.odom_rates
-        if carried:
-            x += v * lag * math.cos(heading + 0.5 * w * lag)
-            y += v * lag * math.sin(heading + 0.5 * w * lag)
-        return (float(x), float(y), float(wrap_angle(heading + w * lag)))
+        now, then = tr.odom_when(self._scan_time), tr.odom_when(tr.fix_time)     # one history: a consistent pair
+        if now is None or then is None or tr.heading.heading is None:
+            return (float(x), float(y), float(heading))
+        rot = tr.heading.carried(then[2]) - then[2]        # map-from-odom rotation: map heading less odometry yaw
+        dx, dy = now[0] - then[0], now[1] - then[1]         # the odometry's displacement since the fix
+        x += math.cos(rot) * dx - math.sin(rot) * dy
+        y += math.sin(rot) * dx + math.cos(rot) * dy
+        return (float(x), float(y), float(wrap_angle(rot + now[2])))
 
     def _sample_index(self, now: float) -> int:
         """Index of `now` in the plan's 0.1 s samples."""
@@ -624,6 +630,7 @@ def dropped_track(xy, yaw: float, odom=None, now: float = 0.0, yaw_sigma: float 
     tr = BarrelTrack(fix=(float(xy[0]), float(xy[1])), fix_time=now)
     if odom is not None:
         tr.odom, tr.odom_yaw, tr.odom_at_fix = tuple(odom), float(odom[2]), tuple(odom)
+        tr.odom_history.add(now, odom)
     tr.heading.heading, tr.heading.variance = float(yaw), yaw_sigma ** 2
     tr.heading.update(tr.fix, tr.odom_yaw)
     return tr
@@ -633,7 +640,7 @@ def _heading_from_nudge(tr: BarrelTrack, moved) -> None:
     """A fresh heading estimate from a nudge straight ahead that moved the fix by `moved` (identification, 6.3)."""
     tr.heading = HeadingEstimator()
     tr.heading.heading, tr.heading.variance = math.atan2(moved[1], moved[0]), (0.005 / 0.15) ** 2 * 2
-    tr.heading.update(tuple(tr.fix), tr.odom_yaw)
+    tr.heading.update(tuple(tr.fix), tr.odom_at_fix[2] if tr.odom_at_fix is not None else tr.odom_yaw)
 
 
 def _motion_starts(xy, still: float = 1e-4) -> np.ndarray:

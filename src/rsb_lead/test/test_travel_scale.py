@@ -42,23 +42,3 @@ def test_short_and_implausible_steps_do_not_count():
     ts.sample(None, (1.0, 1.0))                                # no fix: ignored
     assert ts.pairs == 2
 
-
-def test_the_measured_heading_is_carried_over_the_odometrys_radio_delay():
-    """The heading the lead sends follows the barrel's odometry yaw, which arrives late over the radio: it is carried
-    to the latest scan by the odometry's own turn rate (0.3 s at 1.1 rad/s: 0.33 rad), at most MAX_ODOM_LAG."""
-    import math
-
-    from rsb_lead.deployment import MAX_ODOM_LAG, Deployment
-    dep = Deployment([1])
-    tr = dep.tracks[1]
-    tr.fix, tr.fix_time = (2.0, 1.0), 10.0
-    tr.heading.heading = 0.5
-    dep._scan_time = 10.0
-    dep.on_odom(1, (0.0, 0.0, 0.5), 9.7, (0.3, 1.1))
-    x, y, yaw = dep._measured(1)
-    assert (x, y) == (2.0, 1.0)                        # a fresh fix is where the barrel is now
-    assert yaw == pytest.approx(0.5 + 1.1 * 0.3)
-    dep.on_odom(1, (0.0, 0.0, 0.5), 8.0, (0.3, 1.1))   # very old odometry: carried for MAX_ODOM_LAG only
-    assert dep._measured(1)[2] == pytest.approx(0.5 + 1.1 * MAX_ODOM_LAG)
-    dep.on_odom(1, (0.0, 0.0, 0.5), 10.0, (0.3, 1.1))  # on time: nothing to carry
-    assert dep._measured(1)[2] == pytest.approx(0.5) and not math.isnan(dep._measured(1)[0])

@@ -35,6 +35,13 @@ class HeadingEstimator:
     _anchor: tuple | None = field(default=None, repr=False)        # (x, y, odom yaw at the anchor)
     _last: tuple | None = field(default=None, repr=False)          # (x, y, odom yaw) of the last update
 
+    def carried(self, odom_yaw: float | None) -> float | None:
+        """The heading at another instant, whose odometry yaw is odom_yaw: psi turned by the odometry's rotation since
+        the last update (psi unchanged without a yaw)."""
+        if self.heading is None or odom_yaw is None or self._last is None or self._last[2] is None:
+            return self.heading
+        return float(wrap_angle(self.heading + wrap_angle(float(odom_yaw) - self._last[2])))
+
     def reanchor(self, fix_xy, odom_yaw: float | None = None) -> float | None:
         """A fix taken while the barrel's heading should not be measured (e.g. it turns in place or is held):
         follow the odometry's rotation since the last update and restart the chord here, without a chord measurement."""
