@@ -144,3 +144,8 @@ lead:
   - 0.5
   - 1.570796
   usable_range: 22.9
+  pose_noise:
+    gnss_sigma: 0.02
+    yaw_sigma: 0.001745
+    scale_error_sigma: 0.0
+    heading_walk: 0.0

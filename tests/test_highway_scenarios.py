@@ -48,9 +48,11 @@ def test_the_65_mph_closure_of_40_devices_is_planned_from_stations():
           f"({p.lead_drive_s:.0f} s of it driving)")
 
 
-def test_the_45_mph_closure_is_deployed_in_process_from_the_stations():
-    """The nodes' code without DDS (rsb_experiments.highway): the lead drives to each station, deploys its barrels from
-    their drop tracks with the laser there, and drives on; the closure ends within the field test's 5 cm."""
+def test_the_45_mph_closure_is_deployed_in_process_from_a_lead_that_drives_and_localizes_itself():
+    """The nodes' code without DDS (rsb_experiments.highway): the lead's StationedDeployment sends its base (the sim's
+    LeadVehicle, steering on its own estimate) to each station, localizes itself there from its pose source (the
+    scenario's RTK GNSS/INS) and the barrels it placed, deploys that station's barrels from their drop tracks with the
+    laser riding on it, and drives on; the closure ends within the field test's 5 cm of the true targets."""
     from rsb_experiments.highway import run_highway
     sc = load_scenario(SHIPPED[45][0])
     r = run_highway(sc, seed=3)
@@ -59,8 +61,10 @@ def test_the_45_mph_closure_is_deployed_in_process_from_the_stations():
     assert max(r.final_errors.values()) <= 0.05, r.final_errors
     assert r.collisions == 0 and r.work_area_violations == 0
     assert r.min_separation_m >= sc.robot.safety_distance
+    assert len(r.lead_errors) == r.stations and r.max_lead_error_m <= 0.03, r.lead_errors
     print(f"45 mph in process: {r.time_s:.1f} s ({r.per_device_s:.1f} s per device), max final error "
-          f"{max(r.final_errors.values()) * 100:.1f} cm")
+          f"{max(r.final_errors.values()) * 100:.1f} cm, the lead's own pose at its stations within "
+          f"{r.max_lead_error_m * 100:.1f} cm")
 
 
 def test_rsb_campaign_runs_a_highway_closure_by_seeds(tmp_path):

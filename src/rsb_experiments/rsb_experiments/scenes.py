@@ -203,6 +203,12 @@ HIGHWAY_LEAD_INSET = 0.6              # m, the lead's line inside the curb
 HIGHWAY_LASER_MOUNT = (0.0, 0.5, math.pi / 2)   # on the vehicle's left side, looking across the road
 HIGHWAY_DROP_OFFSET = 0.6
 HIGHWAY_UPSTREAM = 20.0               # m: the lead starts this far before the first device
+# The lead's own localization: an RTK GNSS/INS with a dual-antenna heading (docs/moving-lead.md). Its fix is the RTK
+# solution's, 2 cm per axis and 0.1 deg of heading, with no odometry drift (the 10-Hz fix bounds it). Placing devices
+# to 10 cm in the map frame needs that: with an uncorrected receiver (PoseNoiseSpec's defaults, 0.5 m and 0.5 deg)
+# the lead is 0.3-0.6 m off at its first stations, and so is every device it places from them.
+HIGHWAY_POSE_NOISE = {"gnss_sigma": 0.02, "yaw_sigma": round(math.radians(0.1), 6), "scale_error_sigma": 0.0,
+                      "heading_walk": 0.0}
 HIGHWAY_LAYOUTS = {                   # MUTCD 6K.01 parts, full size (m); the 65 mph tangent takes the barrels left
     45: None,
     65: {"shoulder_width": 1.5, "buffer": 60.0, "downstream_taper": 30.0},
@@ -242,7 +248,8 @@ def highway_scene(speed_mph: float, n: int, layout: dict | None = None, lanes: i
     del doc["laser"]["pose"]
     doc["laser"]["max_range"] = 80.0                    # the LMS200's reach; the stations plan within usable_range
     doc["lead"] = {"start_x": round(spec.start_x, 4), "shoulder_y": round(spec.shoulder_y, 4),
-                   "laser_mount": [round(v, 6) for v in spec.laser_mount], "usable_range": usable}
+                   "laser_mount": [round(v, 6) for v in spec.laser_mount], "usable_range": usable,
+                   "pose_noise": dict(HIGHWAY_POSE_NOISE)}
     return doc
 
 

@@ -157,11 +157,7 @@ class Deployment:
     def on_odom(self, barrel_id: int, pose, stamp: float, rates: tuple[float, float]) -> None:
         """The barrel's reported dead-reckoned pose (x, y, yaw) stamped on its clock, with its twist (v, omega)."""
         if barrel_id in self.tracks:
-            tr = self.tracks[barrel_id]
-            if not tr.odom_history.add(stamp, pose, rates):
-                return                                    # not newer than the newest taken: the radio reordered it
-            tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
-            tr.odom_stamp, tr.odom_rates = float(stamp), (float(rates[0]), float(rates[1]))
+            take_odometry(self.tracks[barrel_id], pose, stamp, rates)
 
     def on_acknowledged(self, barrel_id: int, now: float) -> None:
         """The barrel's status acknowledged a newer command than before (BarrelStatus.last_accepted_seq)."""
@@ -619,6 +615,15 @@ class Deployment:
             if began >= 0 and unseen > self.cfg.lost_timeout:
                 self.stop(now, f"barrel {i} lost from view for {unseen:.1f} s while moving")
                 return
+
+
+def take_odometry(tr: BarrelTrack, pose, stamp: float, rates) -> bool:
+    """A barrel's odometry into its track; False (ignored) unless newer than the newest taken (the radio reorders)."""
+    if not tr.odom_history.add(stamp, pose, rates):
+        return False
+    tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
+    tr.odom_stamp, tr.odom_rates = float(stamp), (float(rates[0]), float(rates[1]))
+    return True
 
 
 DROP_YAW_SIGMA = math.radians(3.0)   # rad: the heading of a barrel as the lead's unloader sets it down

@@ -179,7 +179,7 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
         drive = profile_time(abs(vehicle_x - x_now), lead.max_speed, lead.max_accel)
         clock += drive
         others = {i: p for i, p in placed.items() if i not in mine}
-        result = _plan_step(scenario, pose, {i: begin[i] for i in mine}, {i: end[i] for i in mine}, others)
+        result = plan_step(scenario, pose, {i: begin[i] for i in mine}, {i: end[i] for i in mine}, others)
         report = result.validation
         problems += [f"station {s} (x {pose[0]:.1f} m): {p}" for p in report["problems"]]
         sep, worst = _clearance_to_standing(result, others)
@@ -273,12 +273,14 @@ def step_scenario(scenario: Scenario, pose: tuple, targets: dict) -> Scenario:
                    laser=replace(scenario.laser, pose=tuple(pose)), lead=None, moving_zone=None)
 
 
-def _plan_step(scenario: Scenario, pose: tuple, starts: dict, targets: dict, standing: dict) -> PlanResult:
-    """The chapter-3 plan of one station's barrels with the laser at `pose`; the standing barrels occlude."""
+def plan_step(scenario: Scenario, pose: tuple, starts: dict, targets: dict, standing: dict,
+              **config) -> PlanResult:
+    """The chapter-3 plan of one station's barrels with the laser at `pose`; the standing barrels occlude.
+    config: PlannerConfig overrides (the lead's period, time law, mode)."""
     sub = step_scenario(scenario, pose, targets)
     circles = tuple(WorldFeature(kind="circle", center=tuple(map(float, p[:2])), radius=scenario.robot.radius,
                                  label=f"barrel {i}") for i, p in sorted(standing.items()))
-    return plan_scenario(sub, config_for(sub), starts=starts, features=scenario.world.features + circles)
+    return plan_scenario(sub, config_for(sub, **config), starts=starts, features=scenario.world.features + circles)
 
 
 def _clearance_to_standing(result: PlanResult, standing: dict, dt: float = 0.05):
