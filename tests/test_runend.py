@@ -50,6 +50,16 @@ def test_cap_from_the_plans_makespan():
     assert end.cap() == runend.ABSOLUTE_LIMIT_S
 
 
+def test_cap_of_a_lead_that_drives_the_shoulder_is_its_stationed_plan_and_each_station_plan_does_not_shorten_it():
+    end = RunEnd(barrels=20, stationed=(296.0, 10))
+    cap = runend.PLAN_TIMEOUT_BASE_S + runend.MAKESPAN_FACTOR * 296.0 + runend.CORRECTION_ALLOWANCE_S * 10
+    assert end.end() == pytest.approx(cap)
+    end.on_plan(20.0, 5.0)                       # the first station's plan: 5 s
+    assert end.end() == pytest.approx(cap) and not end.due(cap - 0.1) and end.due(cap)
+    end.on_state("done", 360.0)
+    assert end.end() == pytest.approx(363.0)
+
+
 def test_idle_and_stay_without_a_duration_run_to_the_absolute_limit():
     for kw in ({"idle": True}, {"stay": True}):
         end = RunEnd(barrels=2, **kw)

@@ -95,7 +95,9 @@ def test_team_launch_file_sits_above_the_nodes_it_starts():
 
 def test_documented_topic_table_is_the_code_table():
     """docs/interfaces.md carries the table rsb_common.topics generates, unchanged."""
-    assert topics.markdown_table() in (REPO / "docs" / "interfaces.md").read_text()
+    doc = (REPO / "docs" / "interfaces.md").read_text()
+    assert topics.markdown_table() in doc
+    assert topics.markdown_table(moving_lead_only=True) in doc
 
 
 def test_dds_profile_is_loopback_only():

@@ -269,6 +269,14 @@ def write_report(res: dict, out: Path) -> Path:
 
 
 def main_analyze(args) -> int:
+    from .highway_run import main_analyze_highway, moving_lead_scenario
+    try:
+        highway = moving_lead_scenario(Path(args.bag), Path(args.scenario) if args.scenario else None)
+    except (OSError, ValueError) as exc:
+        print(f"rsb analyze: error: {exc}", file=sys.stderr)
+        return 1
+    if highway is not None:                  # a lead that drives the shoulder: one plan per station
+        return main_analyze_highway(args, highway)
     try:
         res = analyze(Path(args.bag), Path(args.scenario) if args.scenario else None)
     except (OSError, ValueError, KeyError) as exc:

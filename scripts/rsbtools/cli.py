@@ -29,6 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--scenario", default=str(paths.FIELD_TEST_SCENARIO))
     d.add_argument("--seed", type=int, default=None, help="seed of the shoulder placement (default: the scenario's)")
     d.add_argument("--as-placed", action="store_true", help="keep the scenario's own barrel poses")
+    d.add_argument("--highway", action="store_true",
+                   help="instead, the full-size 45 mph closure (20 devices) with a lead that drives the shoulder "
+                        "(scenarios/highway_45mph.yaml, or --scenario with a lead block)")
     d.add_argument("--duration", type=float, default=None, help="sim seconds at most (default: the scenario's)")
     d.add_argument("--live", action="store_true",
                    help="serve it on a Foxglove WebSocket at ws://127.0.0.1:PORT while it runs (docs/live-view.md)")
@@ -183,6 +186,9 @@ def _registry_command(args, registry) -> int:
 
 
 def _demo(args) -> int:
+    if args.highway:
+        from .highway_run import main_demo_highway
+        return main_demo_highway(args)
     from .fieldtest import main_demo
     return main_demo(args)
 

@@ -205,7 +205,8 @@ def main(argv=None) -> int:
         table = topics_of_bag(args.bag)
     else:
         table = [(t.name, t.type, t.qos) for t in topics.topic_table(scenario.barrel_ids(),
-                                                                   simulated_radio=not args.no_radio_model)]
+                                                                   simulated_radio=not args.no_radio_model,
+                                                                   moving_lead=scenario.lead is not None)]
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     with StopSignals() as stop:
         try:

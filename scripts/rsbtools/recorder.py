@@ -120,7 +120,8 @@ def main(argv=None) -> int:
         scenario = scenario.with_barrel_count(args.barrels)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # StopSignals handles SIGINT/SIGTERM
     with StopSignals() as stop:
-        rec = Recorder(args.bag, topics.topic_table(scenario.barrel_ids(), simulated_radio=not args.no_radio_model), args.storage)
+        rec = Recorder(args.bag, topics.topic_table(scenario.barrel_ids(), simulated_radio=not args.no_radio_model,
+                                                    moving_lead=scenario.lead is not None), args.storage)
         try:
             # a signal never cuts a bag write off halfway; the EventsExecutor takes about half the CPU per message
             spin_until_signalled(rec, stop, executor_class=EventsExecutor)

@@ -7,7 +7,9 @@ ends at a cap:
   barrel after sim time 0 (identification nudges every barrel, up to three times, then the
   planner runs);
 - once a plan is known: its start t0 + MAKESPAN_FACTOR x makespan + CORRECTION_ALLOWANCE_S
-  (the lead's final corrections: up to three rounds of a 4-s move and 1 s settling).
+  (the lead's final corrections: up to three rounds of a 4-s move and 1 s settling);
+- with a lead that drives the shoulder (one plan per station): PLAN_TIMEOUT_BASE_S + MAKESPAN_FACTOR x
+  the stationed plan's duration + CORRECTION_ALLOWANCE_S per station, from sim time 0.
 Never later than ABSOLUTE_LIMIT_S. `--idle` and `--stay` runs without a duration run until
 Ctrl-C/SIGTERM, at most ABSOLUTE_LIMIT_S. With a duration, the run ends there at the latest.
 """
@@ -26,8 +28,11 @@ ENDED_PHASES = ("done", "failed", "stopped")
 class RunEnd:
     """The end of one run in sim time; fed the lead's plan and state, asked `due(now)`."""
 
-    def __init__(self, barrels: int, duration: float | None = None, idle: bool = False, stay: bool = False):
+    def __init__(self, barrels: int, duration: float | None = None, idle: bool = False, stay: bool = False,
+                 stationed: tuple[float, int] | None = None):
+        """stationed: (planned duration s, stations) of a lead that drives the shoulder."""
         self.barrels, self.duration, self.idle, self.stay = barrels, duration, idle, stay
+        self.stationed = stationed
         self.plan: tuple[float, float] | None = None   # (t0, makespan) of the latest plan
         self.ended_at: float | None = None             # sim time the deployment ended (not in idle/stay runs)
         self.ended_phase: str | None = None
@@ -42,6 +47,10 @@ class RunEnd:
             return self.duration
         if self.idle or self.stay:
             return ABSOLUTE_LIMIT_S
+        if self.stationed is not None:
+            planned, stations = self.stationed
+            return min(ABSOLUTE_LIMIT_S, PLAN_TIMEOUT_BASE_S + MAKESPAN_FACTOR * planned
+                       + CORRECTION_ALLOWANCE_S * stations)
         if self.plan is None:
             return min(ABSOLUTE_LIMIT_S, self.plan_timeout())
         t0, makespan = self.plan

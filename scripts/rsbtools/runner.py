@@ -49,6 +49,8 @@ class RunConfig:
     keep_going: bool = False     # once sim time runs, a node that dies is recorded and the others run on
     hosts: dict | None = None    # --hosts: node name -> {netns, dds_profile} (each node on a host of its own)
     live_port: int | None = None  # --live: serve the run on a Foxglove WebSocket at this port (0: any free one)
+    moving_lead: bool = False    # the scenario's lead drives the shoulder (its lead block): its topics are recorded
+    stationed: tuple | None = None   # then (planned duration s, stations) of its stationed plan (runend.RunEnd's cap)
 
     @property
     def log_dir(self) -> Path:
@@ -107,6 +109,16 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
             sc = sc.with_barrel_count(barrels)
         except ScenarioError as exc:
             raise RunError(f"--barrels: {exc}") from None
+    stationed = None
+    if sc.lead is not None:                     # the lead's stations: the same plan the lead makes (runend's cap)
+        from rsb_lead.station_plan import plan_with_stations
+        try:
+            sp = plan_with_stations(sc)
+        except ValueError as exc:
+            raise RunError(f"scenario: {sc.source}: the lead's stations: {exc}") from None
+        if not sp.report["ok"]:
+            raise RunError(f"scenario: {sc.source}: the stationed plan is invalid: {'; '.join(sp.report['problems'])}")
+        stationed = (sp.duration_s, len(sp.steps))
     dur = duration if duration is not None else sc.duration
     if dur is not None and (not dur > 0 or dur != dur or dur > ABSOLUTE_LIMIT_S):
         raise RunError(f"--duration must be > 0 s and <= {ABSOLUTE_LIMIT_S:g} s, got {dur}")
@@ -129,7 +141,8 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
     except rosenv.EnvError as exc:
         raise RunError(str(exc)) from None
     return RunConfig(Path(scenario).absolute(), bag_path, sc.barrel_ids(), None if dur is None else float(dur), storage,
-                     float(real_time_factor), domain_id, echo, sc.name)
+                     float(real_time_factor), domain_id, echo, sc.name, moving_lead=sc.lead is not None,
+                     stationed=stationed)
 
 
 def live_port(port: int) -> int:
@@ -236,7 +249,7 @@ class Supervisor:
         self.interrupted = None          # the signal heard while the executor spins (read between callbacks)
         self.clock = {"t": None, "wall": time.monotonic()}
         self.lead_state = {"doc": None}
-        self.end = RunEnd(len(cfg.barrel_ids), cfg.duration, cfg.idle, cfg.stay)
+        self.end = RunEnd(len(cfg.barrel_ids), cfg.duration, cfg.idle, cfg.stay, cfg.stationed)
         self.sim_t = 0.0
         self.t0 = time.monotonic()
         self.t_start = None              # wall time sim time started
@@ -352,7 +365,8 @@ class Supervisor:
         from rsb_common import topics
         self._open_node()
         expected_nodes = {name for name, _ in _commands(self.cfg)}
-        recorded = {t.name for t in topics.topic_table(self.cfg.barrel_ids, simulated_radio=not self.cfg.hosts)}
+        recorded = {t.name for t in topics.topic_table(self.cfg.barrel_ids, simulated_radio=not self.cfg.hosts,
+                                                           moving_lead=self.cfg.moving_lead)}
         deadline = time.monotonic() + STARTUP_TIMEOUT
         while True:
             self.executor.spin_once(timeout_sec=0.1)

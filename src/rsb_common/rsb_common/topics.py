@@ -52,9 +52,14 @@ LEAD_SCENE = "/lead/scene"
 LEAD_DEPLOY_ACTION = "/lead/deploy"          # rsb_msgs/action/Deploy: deploy, retrieve or given targets
 LEAD_STOP_SERVICE = "/lead/stop"             # std_srvs/Trigger: global stop, run-enable off at once
 LEAD_RESUME_SERVICE = "/lead/resume"         # std_srvs/Trigger: re-arm (run-enable off for a pulse, then on)
+LEAD_GOAL_POSE = "/lead/goal_pose"           # a moving lead: where its base drives next (x on its shoulder line)
+LEAD_POSE = "/lead/pose"                     # a moving lead: its own localization (GNSS and odometry)
+SIM_LEAD_TRUTH = "/sim/lead/ground_truth"    # a moving lead: its true pose (simulation)
+LEAD_LOCALIZED = "/lead/localized_pose"      # a moving lead: its own pose as it localized itself at each station
 
 MAP_FRAME = "map"
 LASER_FRAME = "laser"
+LEAD_FRAME = "lead/base_link"
 
 
 def barrel_ns(barrel_id: int) -> str:
@@ -89,10 +94,12 @@ class TopicSpec:
     nominal_hz: float | None = None   # expected message rate at default parameters (None: event driven)
 
 
-def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int | None = None) -> list[TopicSpec]:
+def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int | None = None,
+                moving_lead: bool = False) -> list[TopicSpec]:
     """Every topic of a run with these barrels, in a stable order (simulated_radio: the lead's
     commands pass through sim_node's radio model, as in every scripts/rsb run; barrel_processes: how many
-    processes hold the barrels, one per barrel unless given, each publishing /diagnostics at 1 Hz)."""
+    processes hold the barrels, one per barrel unless given, each publishing /diagnostics at 1 Hz; moving_lead: the
+    scenario has a `lead:` block, the lead drives the shoulder)."""
     barrel_ids = list(barrel_ids)
     diag_sources = 2 + (len(barrel_ids) if barrel_processes is None else barrel_processes)
     table = [
@@ -126,6 +133,19 @@ def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int 
                   "once at start: the work area, the road's edge and lane lines, the curb, the laser and its field "
                   "of view", "latched", None),
     ]
+    if moving_lead:
+        table += [
+            TopicSpec(LEAD_GOAL_POSE, "geometry_msgs/msg/PoseStamped", "lead_node", "sim_node (the lead's base)",
+                      "1 Hz while the lead drives to a station: its x on the shoulder line, map frame", "reliable", None),
+            TopicSpec(LEAD_POSE, "geometry_msgs/msg/PoseWithCovarianceStamped", "sim_node (the lead's GNSS and "
+                      "odometry)", "lead_node", "10 Hz (lead_pose_rate): the lead's own pose estimate, map frame",
+                      "reliable", 10.0),
+            TopicSpec(SIM_LEAD_TRUTH, "nav_msgs/msg/Odometry", "sim_node", "analysis, recorder",
+                      "20 Hz sim time: the lead vehicle's true pose and speed", "reliable", 20.0),
+            TopicSpec(LEAD_LOCALIZED, "geometry_msgs/msg/PoseWithCovarianceStamped", "lead_node", "analysis",
+                      "once per station: the lead's pose as it localized itself there (pose source and placed "
+                      "barrels), map frame", "latched", None),
+        ]
     for i in sorted(int(b) for b in barrel_ids):
         if simulated_radio:
             table.append(TopicSpec(RADIO_PREFIX + barrel_topic(i, "command"), "rsb_msgs/msg/BarrelCommand",
@@ -153,10 +173,14 @@ def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int 
     return table
 
 
-def markdown_table(barrel_ids=(1,)) -> str:
-    """The README topic table (per-barrel rows shown for barrel 1 with the id as N)."""
+def markdown_table(barrel_ids=(1,), moving_lead_only: bool = False) -> str:
+    """The README topic table (per-barrel rows shown for barrel 1 with the id as N); moving_lead_only: the rows a
+    scenario with a lead block adds."""
     rows = ["| Topic | Type | Publisher | Subscribers | Rate | QoS |", "|---|---|---|---|---|---|"]
-    for t in topic_table(barrel_ids):
+    table = topic_table(barrel_ids, moving_lead=moving_lead_only)
+    if moving_lead_only:
+        table = [t for t in table if t.name not in {u.name for u in topic_table(barrel_ids)}]
+    for t in table:
         q = QOS[t.qos]
         qos = f"{q['reliability']}, {q['durability']}, {q['history']} {q['depth']}"
         name = t.name.replace("barrel_1", "barrel_N")

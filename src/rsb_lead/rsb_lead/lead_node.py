@@ -12,6 +12,11 @@ run in the worker, a separate process (a thread would share the interpreter lock
 delay the heartbeat while the planner computes); the main executor polls their futures. The heartbeat has a
 node of its own, `lead_heartbeat`, spun by its own executor in its own thread with its own /clock subscription:
 a long callback of the main executor (a scan, the plan's publication) never holds a heartbeat back.
+
+With a `lead:` block in the scenario the lead drives the shoulder (rsb_lead.stationed_deployment): the worker
+plans its stations (station_plan.plan_with_stations), the lead sends its base each station's x on
+/lead/goal_pose (1 Hz while it drives), takes its own pose from /lead/pose, localizes itself at each station
+(published on /lead/localized_pose) and reads each scan with the laser where it estimates it to be.
 """
 from __future__ import annotations
 
@@ -23,7 +28,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseArray
+from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.executors import SingleThreadedExecutor
@@ -43,6 +48,7 @@ from rsb_common.ros_adapter import (
     ParameterInvalid,
     declare_params,
     log_at,
+    planar_to_pose,
     pose_to_msg,
     qos_profile,
     require_positive,
@@ -60,7 +66,10 @@ from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, Deploy
 from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, scene_markers, state_message
 from .localization import DetectorParams, Localizer
 from .planner import choose_targets, config_for, plan_scenario, with_targets
+from .station_plan import plan_step, plan_with_stations
+from .stationed_deployment import StationedDeployment
 
+GOAL_PERIOD = 1.0            # s of lead time between repeats of the lead base's goal while it drives
 GOAL_POLL_PERIOD = 0.05       # s, how often a Deploy goal's coroutine looks at the deployment
 FEEDBACK_PERIOD = 0.5     # s of lead time between Deploy feedback messages (and on every phase change)
 # Rejections that are not the barrel refusing a command of ours: a corrupt copy, or a stranger's message with our seq
@@ -130,6 +139,13 @@ class LeadNode(Node):
             self.create_subscription(Odometry, topics.barrel_topic(i, "odom"), lambda m, i=i: self._on_odom(i, m),
                                      qos_profile("radio_stream"))
         self.create_subscription(LaserScan, topics.SCAN, self._on_scan, qos_profile("sensor"))
+        self.moving = self.scenario.lead is not None    # the lead drives the shoulder, station by station
+        self._goal_sent_at, self._localized_sent = -math.inf, 0
+        if self.moving:
+            self.goal_pub = self.create_publisher(PoseStamped, topics.LEAD_GOAL_POSE, rel)
+            self.localized_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_LOCALIZED,
+                                                       qos_profile("latched"))
+            self.create_subscription(PoseWithCovarianceStamped, topics.LEAD_POSE, self._on_lead_pose, rel)
         self.create_service(Trigger, topics.LEAD_STOP_SERVICE, self._on_stop)
         self.create_service(Trigger, topics.LEAD_RESUME_SERVICE, self._on_resume)
         self._starting = None            # (future of the goal check in the worker, targets, what) until it answers
@@ -181,6 +197,12 @@ class LeadNode(Node):
         """A planner callable for Deployment: runs plan_scenario in the worker thread, returns its future."""
         scenario = self.scenario if targets is None else with_targets(self.scenario, targets)
         return lambda starts: self.pool.submit(plan_scenario, scenario, self.planner_cfg, starts)
+
+    def _station_planner(self, laser_pose, targets, standing):
+        """StationedDeployment's planner_for: one station's plan (station_plan.plan_step) in the worker."""
+        cfg = self.planner_cfg
+        return lambda starts: self.pool.submit(plan_step, self.scenario, laser_pose, starts, targets, standing,
+                                               period=cfg.period, time_law=cfg.time_law, mode=cfg.mode)
 
     # -- heartbeat and operator interface -----------------------------------------------------
     def _start_heartbeat(self, rate: float) -> None:
@@ -263,6 +285,12 @@ class LeadNode(Node):
         busy = self._busy()
         if busy:
             return busy
+        if self.moving:
+            if targets is not None:
+                return (f"a lead that drives the shoulder deploys the scenario's goal only: the {what} is not run "
+                        "by the node graph yet")
+            self._starting = (self.pool.submit(plan_with_stations, self.scenario), None, what)
+            return ""
         self._starting = (self.pool.submit(goal_problem, self.scenario, self.planner_cfg, self.ids, targets),
                           targets, what)
         return ""
@@ -290,7 +318,21 @@ class LeadNode(Node):
         except Exception as exc:  # noqa: BLE001 - a check that crashed is a goal that cannot be planned
             problem = f"the goal check failed: {type(exc).__name__}: {exc}"
         old = self.deployment
-        self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(targets), self.scenario.world.work_area)
+        if self.moving:
+            stationed, problem = (problem, "") if not isinstance(problem, str) else (None, problem)
+            if stationed is not None and not stationed.report["ok"]:
+                problem = "the stationed plan is invalid: " + "; ".join(stationed.report["problems"])
+            if stationed is None or problem:
+                self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None),
+                                             self.scenario.world.work_area)
+            else:
+                self.deployment = StationedDeployment(self.scenario, stationed, self.deploy_cfg,
+                                                      self._station_planner, work_area=self.scenario.world.work_area)
+                self.get_logger().info(f"{what}: {len(stationed.steps)} stations, {stationed.duration_s:.0f} s "
+                                       "planned")
+        else:
+            self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(targets),
+                                         self.scenario.world.work_area)
         if down and not problem:
             problem = (f"no radio link to barrels {down} after {self.p['link_wait']:g} s (no authentic status in "
                        "this session, or no reader matched to the barrel's command topic)")
@@ -298,7 +340,7 @@ class LeadNode(Node):
             self.deployment.start(now)
             self.deployment._fail(now, problem)        # checked before any barrel moves
             return
-        known = old.tracks if old.phase in ENDED else None   # no identification again
+        known = old.tracks if old.phase in ENDED and not self.moving else None   # no identification again
         self.deployment.start(now, known)
         self.get_logger().info(f"{what} started")
 
@@ -448,9 +490,49 @@ class LeadNode(Node):
         self.deployment.on_odom(i, (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw), stamp,
                                 (twist.linear.x, twist.angular.z))
 
+    def _on_lead_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        """The lead's own localization (GNSS and odometry): x, y, yaw and their 3x3 block of the 6x6 covariance."""
+        q, c = msg.pose.pose.orientation, msg.pose.covariance
+        pose = (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        cov = [[c[6 * r + k] for k in (0, 1, 5)] for r in (0, 1, 5)]
+        if msg.header.frame_id != topics.MAP_FRAME or not all(math.isfinite(v) for v in (*pose, *c[:2], c[35])):
+            self.get_logger().warn(f"{topics.LEAD_POSE}: ignored a pose in frame {msg.header.frame_id!r} or not "
+                                   f"finite (a finite pose in '{topics.MAP_FRAME}')", throttle_duration_sec=5.0)
+            return
+        if isinstance(self.deployment, StationedDeployment):
+            self.deployment.on_lead_pose(self._now(), pose, cov)
+
+    def _drive_lead(self, now: float) -> None:
+        """The base's goal while the lead drives (repeated at GOAL_PERIOD), and its pose at each station once."""
+        d = self.deployment
+        if not isinstance(d, StationedDeployment):
+            return
+        if d.drive_goal is not None and now - self._goal_sent_at >= GOAL_PERIOD:
+            self._goal_sent_at = now
+            goal = PoseStamped()
+            goal.header.stamp, goal.header.frame_id = self.get_clock().now().to_msg(), topics.MAP_FRAME
+            goal.pose = planar_to_pose(d.drive_goal, self.scenario.lead.shoulder_y, self.scenario.lead.heading)
+            self.goal_pub.publish(goal)
+        elif d.drive_goal is None:
+            self._goal_sent_at = -math.inf
+        while self._localized_sent < len(d.localized):
+            _, _, pose, cov, _ = d.localized[self._localized_sent]
+            self._localized_sent += 1
+            msg = PoseWithCovarianceStamped()
+            msg.header.stamp, msg.header.frame_id = self.get_clock().now().to_msg(), topics.MAP_FRAME
+            msg.pose.pose = planar_to_pose(*pose)
+            full = [0.0] * 36
+            for r, rr in enumerate((0, 1, 5)):
+                for k, kk in enumerate((0, 1, 5)):
+                    full[6 * rr + kk] = float(cov[r][k])
+            msg.pose.covariance = full
+            self.localized_pub.publish(msg)
+
     def _on_scan(self, msg: LaserScan) -> None:
         self.scans += 1
         now = self._now()
+        if isinstance(self.deployment, StationedDeployment):    # the laser rides on the lead: where it is now
+            self.localizer.laser_pose = self.deployment.scan_pose
         res = self.localizer.detect(msg.ranges, msg.angle_min, msg.angle_max, msg.angle_increment, msg.range_min,
                                     msg.range_max)
         self.deployment.on_scan(now, res.detections)
@@ -483,6 +565,7 @@ class LeadNode(Node):
         self._check_links(now)
         for cmd in self.deployment.tick(now):
             self._send(cmd)
+        self._drive_lead(now)
         self._report()
         if self.deployment.phase == STOPPED and self._stop_seen is not self.deployment:
             self._stop_seen = self.deployment          # once: /lead/resume re-arms the team after it
@@ -592,8 +675,37 @@ class LeadNode(Node):
             m.scale.x = m.scale.y = 2 * self.scenario.robot.radius
             m.scale.z, m.color.r, m.color.a = 0.1, 1.0, 0.6
             arr.markers.append(m)
+        if isinstance(d, StationedDeployment):
+            arr.markers += self._station_markers(d, stamp)
         arr.markers += self._limiting_markers(stamp)
         self.marker_pub.publish(arr)
+
+    def _station_markers(self, d: StationedDeployment, stamp) -> list:
+        """The lead's stations on its shoulder line (the current one highlighted, each labelled with its barrels) and
+        its own pose as it localized itself at each."""
+        out = []
+        y = self.scenario.lead.shoulder_y
+        for k, st in enumerate(d.stationed.steps):
+            m = Marker(ns="stations", id=k, type=Marker.CYLINDER, action=Marker.ADD)
+            m.header.stamp, m.header.frame_id = stamp, topics.MAP_FRAME
+            m.pose = planar_to_pose(st.vehicle_x, y, 0.0)
+            m.scale.x, m.scale.y, m.scale.z = 0.6, 0.6, 0.05
+            now = k == d.k
+            m.color.r, m.color.g, m.color.b, m.color.a = (1.0, 1.0, 0.0, 0.9) if now else (0.6, 0.6, 0.6, 0.6)
+            label = Marker(ns="station_labels", id=k, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
+            label.header = m.header
+            label.pose = planar_to_pose(st.vehicle_x, y - 1.0, 0.0)
+            label.scale.z, label.color.r, label.color.g, label.color.b, label.color.a = 0.5, 1.0, 1.0, 1.0, 1.0
+            label.text = f"station {k + 1}: {', '.join(map(str, st.barrels))}"
+            out += [m, label]
+        for k, (_, _, pose, _, _) in enumerate(d.localized):
+            a = Marker(ns="lead_localized", id=k, type=Marker.ARROW, action=Marker.ADD)
+            a.header.stamp, a.header.frame_id = stamp, topics.MAP_FRAME
+            a.pose = planar_to_pose(*pose)
+            a.scale.x, a.scale.y, a.scale.z = 1.0, 0.1, 0.1
+            a.color.b, a.color.a = 1.0, 1.0
+            out.append(a)
+        return out
 
     def _limiting_markers(self, stamp) -> list:
         """A ring and a label on the barrel that holds the deployment up (LeadState.limiting_barrel); deleted when none."""
@@ -733,7 +845,7 @@ def _worker_pool() -> ProcessPoolExecutor:
     before the node creates its topics: importing the planner takes a CPU for a second or two, which must not fall
     into the first seconds of a run, when the lead already takes every scan."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces"])
+    ctx.set_forkserver_preload(["rsb_lead.planner", "rsb_lead.lead_interfaces", "rsb_lead.station_plan"])
     pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),))
     pool.submit(_worker_ready).result(timeout=WORKER_START_TIMEOUT)
     return pool

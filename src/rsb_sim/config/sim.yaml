@@ -13,6 +13,7 @@ sim_node:
     ground_truth_rate: 20.0       # Hz, /sim/ground_truth and /sim/barrel_N/ground_truth
     marker_rate: 5.0              # Hz, /sim/markers
     diagnostics_rate: 1.0         # Hz, /diagnostics (achieved real-time factor, clipped commands, faults)
+    lead_pose_rate: 10.0          # Hz, /lead/pose: the lead vehicle's own localization (a scenario with a lead block)
     lockstep: true                # advance sim time period by period, each once every barrel has sent its wheel
                                   # command (real barrels have a CPU each; a starved process must not miss periods)
     lockstep_period: 0.05         # s, lock-step mode: sim time per step (the barrels' control period)

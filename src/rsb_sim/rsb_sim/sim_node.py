@@ -13,6 +13,10 @@ With real_time_factor > 0 the periods are also paced against the wall clock, at 
 (a wait is not caught up, so the achieved factor can be lower, and is reported in /diagnostics);
 real_time_factor 0 runs as fast as the barrels keep up.
 
+With a `lead:` block in the scenario the lead is a vehicle on the shoulder (rsb_sim.lead_vehicle): it drives to
+the x of each /lead/goal_pose on its line, the laser rides on it, /lead/pose is its own localization (the seeded
+PoseSource: GNSS noise and odometry drift) and /sim/lead/ground_truth its true pose.
+
 With radio_relay the node is also the radio: the lead sends on /radio/barrel_N/command and the
 node delivers on /barrel_N/command through rsb_sim.radio (injectable loss and delay).
 """
@@ -24,7 +28,7 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseArray
+from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -50,6 +54,7 @@ from rsb_msgs.srv import InjectFault
 from .dynamics import H_BRIDGE_MAX, BarrelPlant, param_defaults, params_from_flat
 from .faults import FaultError, FaultInjector
 from .laser import SCAN_RATE_HZ, LaserParams, scan
+from .lead_vehicle import LeadVehicle, LeadVehicleParams, PoseNoiseParams, PoseSource
 from .radio import RadioLink
 from .world_events import WorldMonitor
 
@@ -90,6 +95,12 @@ class SimNode(Node):
         self.laser = LaserParams(resolution_deg=res, max_range=scenario.laser.max_range,
                                  quantization=p["laser_quantization"], noise_std=p["laser_noise_std"])
         self.laser_pose = scenario.laser.pose
+        self.vehicle = self.pose_source = None
+        if scenario.lead is not None:                 # the laser rides on the lead vehicle
+            self.vehicle = LeadVehicle(LeadVehicleParams.from_spec(scenario.lead), scenario.lead.start_pose)
+            self.pose_source = PoseSource(PoseNoiseParams.from_spec(scenario.lead.pose_noise), seed=scenario.seed)
+            self.goals_refused = 0
+            self.lead_goal = None                     # x (m, map) of the goal taken last
         self.static_circles, self.static_segments = world_geometry(scenario.world.features)
         self.rng = np.random.default_rng(scenario.seed)
 
@@ -135,6 +146,10 @@ class SimNode(Node):
             self.cmd_pubs[i] = self.create_publisher(BarrelCommand, topics.barrel_topic(i, "command"), radio_q)
             self.create_subscription(BarrelCommand, topics.RADIO_PREFIX + topics.barrel_topic(i, "command"),
                                      lambda raw, i=i: self.radios[i].submit(self._t(), raw), radio_q, raw=True)
+        if self.vehicle is not None:
+            self.lead_pose_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_POSE, rel)
+            self.lead_truth_pub = self.create_publisher(Odometry, topics.SIM_LEAD_TRUTH, rel)
+            self.create_subscription(PoseStamped, topics.LEAD_GOAL_POSE, self._on_lead_goal, rel)
         self.create_service(Trigger, topics.SIM_START_SERVICE, self._on_start)
         self.create_service(InjectFault, topics.SIM_FAULT_SERVICE, self._on_inject)
 
@@ -148,6 +163,8 @@ class SimNode(Node):
             _Stream(p["diagnostics_rate"], self._publish_diagnostics),
             _Stream(1.0 / p["clock_period"], self._world_tick),
         ]
+        if self.vehicle is not None:
+            self.streams.append(_Stream(p["lead_pose_rate"], self._publish_lead_pose))
         # Load the compiled plant and ray-casting loops now, not on the first tick of sim time.
         BarrelPlant([(0.0, 0.0, 0.0)], plant_params).advance(1, self.dt)
         self._scan_ranges(None)
@@ -165,6 +182,7 @@ class SimNode(Node):
             "clock_period": 0.01, "scan_rate": 0.0, "wheel_state_rate": 50.0, "ground_truth_rate": 20.0,
             "marker_rate": 5.0, "autostart": True, "laser_noise_std": 0.005, "laser_quantization": 0.01,
             "radio_relay": False, "lockstep": True, "lockstep_period": 0.05, "lockstep_timeout": 2.0, "diagnostics_rate": 1.0,
+            "lead_pose_rate": 10.0,
             **param_defaults(),
         }
         p = declare_params(self, defaults)
@@ -173,7 +191,7 @@ class SimNode(Node):
         if not (math.isfinite(p["real_time_factor"]) and p["real_time_factor"] >= 0):
             raise ParameterInvalid(f"real_time_factor must be >= 0 (0 = lock-step), got {p['real_time_factor']}")
         require_positive(p, ("physics_rate", "clock_period", "wheel_state_rate", "ground_truth_rate", "marker_rate",
-                             "lockstep_period", "lockstep_timeout", "diagnostics_rate",
+                             "lockstep_period", "lockstep_timeout", "diagnostics_rate", "lead_pose_rate",
                              *(k for k in param_defaults() if k.startswith("plant.") and not k.startswith("plant.backlash"))))
         if min(p["plant.backlash_left"], p["plant.backlash_right"]) < 0:
             raise ParameterInvalid("plant.backlash_left and plant.backlash_right must be >= 0")
@@ -214,6 +232,28 @@ class SimNode(Node):
             self.clipped[barrel_id] += 1
         self.plant.set_command(k, msg.left, msg.right)
         self.last_cmd_time[k] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def _on_lead_goal(self, msg: PoseStamped) -> None:
+        """The lead's base controller: drive to the goal's x on the shoulder line (rest to rest), steering on the
+        lead's own estimate, so it stops where its pose source reads the goal (off the truth by the drift then). A
+        repeat of the goal taken is ignored; a new goal while the vehicle drives is refused and counted."""
+        x = msg.pose.position.x
+        v = self.vehicle
+        if not math.isfinite(x) or msg.header.frame_id != topics.MAP_FRAME:
+            self.goals_refused += 1
+            self.get_logger().warn(f"{topics.LEAD_GOAL_POSE}: refused x={x!r} in frame {msg.header.frame_id!r} "
+                                   f"(a finite x in '{topics.MAP_FRAME}')", throttle_duration_sec=5.0)
+            return
+        if self.lead_goal is not None and abs(self.lead_goal - x) < 1e-6:
+            return
+        if not v.arrived:
+            self.goals_refused += 1
+            self.get_logger().warn(f"{topics.LEAD_GOAL_POSE}: refused x={x:.2f} m while driving to {self.lead_goal:.2f} m",
+                                   throttle_duration_sec=5.0)
+            return
+        self.lead_goal = x
+        took = v.drive_to(x - self.pose_source.drift[0])
+        self.get_logger().info(f"lead vehicle: driving from x={v.true_pose[0]:.2f} to {x:.2f} m ({took:.1f} s)")
 
     def _on_inject(self, request, response):
         pose = (request.pose.x, request.pose.y, request.pose.yaw)
@@ -302,6 +342,8 @@ class SimNode(Node):
             next_due = min(math.ceil(s.due / self.dt - 1e-6) for s in self.streams)
             n = max(1, min(end, next_due) - self.step_count)
             self.plant.advance(n, self.dt)
+            if self.vehicle is not None:
+                self.vehicle.step(n * self.dt)
             self.step_count += n
             self._poll(self.step_count * self.dt)
 
@@ -344,6 +386,11 @@ class SimNode(Node):
         sim.values += [KeyValue(key=f"barrel_{i}.wrong_id_commands", value=str(self.wrong_id[i])) for i in self.ids]
         sim.values += [KeyValue(key=f"barrel_{i}.radio", value=f"sent {r.sent}, dropped {r.dropped}, "
                                 f"delivered {r.delivered}") for i, r in self.radios.items()]
+        if self.vehicle is not None:
+            x, y, yaw = self.vehicle.true_pose
+            sim.values += [KeyValue(key="lead.true_pose", value=f"{x:.3f} {y:.3f} {yaw:.4f}"),
+                           KeyValue(key="lead.speed", value=f"{self.vehicle.speed:.3f}"),
+                           KeyValue(key="lead.goals_refused", value=str(self.goals_refused))]
         arr = DiagnosticArray(status=[sim])
         arr.header.stamp = _stamp(t)
         self.diag_pub.publish(arr)
@@ -355,7 +402,8 @@ class SimNode(Node):
         circles = np.column_stack([self.plant.pose[:, :2], np.full(self.plant.n, self.barrel_radius)])
         if len(self.static_circles):
             circles = np.vstack([circles, self.static_circles])
-        return scan(self.laser_pose, self.laser, circles, self.static_segments, rng)
+        pose = self.vehicle.laser_pose if self.vehicle is not None else self.laser_pose
+        return scan(pose, self.laser, circles, self.static_segments, rng)
 
     def _publish_scan(self, t: float) -> None:
         ranges = self._scan_ranges(self.rng)
@@ -401,6 +449,25 @@ class SimNode(Node):
             odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(v[k]), float(w[k])
             self.gt_odom_pubs[k].publish(odom)
         self.gt_pub.publish(arr)
+        if self.vehicle is not None:
+            odom = Odometry()
+            odom.header.stamp, odom.header.frame_id = stamp, topics.MAP_FRAME
+            odom.child_frame_id = topics.LEAD_FRAME
+            odom.pose.pose = planar_to_pose(*self.vehicle.true_pose)
+            odom.twist.twist.linear.x = float(self.vehicle.speed)           # child frame: forward
+            self.lead_truth_pub.publish(odom)
+
+    def _publish_lead_pose(self, t: float) -> None:
+        """The lead's own localization (PoseSource: drift and white noise), with its nominal covariance."""
+        msg = PoseWithCovarianceStamped()
+        msg.header.stamp, msg.header.frame_id = _stamp(t), topics.MAP_FRAME
+        msg.pose.pose = planar_to_pose(*self.pose_source.measure(self.vehicle.true_pose))
+        c = self.pose_source.covariance
+        cov = [0.0] * 36
+        cov[0], cov[7], cov[35] = float(c[0, 0]), float(c[1, 1]), float(c[2, 2])   # x, y, yaw (ROS row-major 6x6)
+        cov[14] = cov[21] = cov[28] = 1e6                                         # z, roll, pitch: not estimated
+        msg.pose.covariance = cov
+        self.lead_pose_pub.publish(msg)
 
     def _publish_markers(self, t: float) -> None:
         stamp = _stamp(t)
@@ -424,6 +491,15 @@ class SimNode(Node):
         poly = list(self.scenario.world.work_area)
         area.points = [Point(x=float(x), y=float(y)) for x, y in poly + poly[:1]]
         arr.markers.append(area)
+        if self.vehicle is not None:                   # the lead vehicle, about 1.6 m x 1.0 m x 1.0 m
+            lead = Marker()
+            lead.header.stamp, lead.header.frame_id = stamp, topics.MAP_FRAME
+            lead.ns, lead.id, lead.type, lead.action = "lead_vehicle", 0, Marker.CUBE, Marker.ADD
+            lead.pose = planar_to_pose(*self.vehicle.true_pose)
+            lead.pose.position.z = 0.5
+            lead.scale.x, lead.scale.y, lead.scale.z = 1.6, 1.0, 1.0
+            lead.color.r, lead.color.g, lead.color.b, lead.color.a = 0.2, 0.4, 1.0, 0.9
+            arr.markers.append(lead)
         self.marker_pub.publish(arr)
 
 

@@ -180,12 +180,12 @@ class Scenario:
     source: str = field(default="<string>", compare=False)
 
     def graph_problem(self) -> str | None:
-        """Why the node graph cannot run this scenario yet, or None: its lead block (a lead that drives the shoulder)
-        is planned (rsb_lead.station_plan, `rsb plan`) but the simulator and the lead node keep the laser fixed."""
-        if self.lead is None:
+        """Why the node graph cannot run this scenario yet, or None: a moving work zone (goal.moving_zone) is parsed
+        and checked, but neither the lead node nor the in-process runs leapfrog devices yet."""
+        if self.moving_zone is None:
             return None
-        return (f"{self.source}: its lead block (a lead that drives the shoulder) is not run by the node graph yet; "
-                f"plan it with `rsb plan` (stations and their steps)")
+        return (f"{self.source}: goal.moving_zone (a work zone that moves with the crew) is not run by the node "
+                f"graph yet")
 
     def barrel_ids(self) -> list[int]:
         return sorted(barrel.id for barrel in self.barrels)

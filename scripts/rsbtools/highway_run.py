@@ -1,0 +1,189 @@
+"""`rsb demo --highway`: a full-size closure through the node graph with a lead that drives the shoulder (issue 13), recorded and analyzed.
+
+The figures come from the bag alone: the barrels' true poses (/sim/ground_truth) against the targets of
+every station's plan (/lead/plan, one per station), each station's deviation from its plan, the minimum
+separation, contacts and work-area exits (rsb_lead.field_metrics, as the field test counts them), the
+deployment's time from the lead's first move to its done state (/lead/state), and the lead's own pose
+as it localized itself at each station (/lead/localized_pose) against its true pose
+(/sim/lead/ground_truth).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import paths
+
+HIGHWAY_SCENARIO = paths.REPO / "scenarios" / "highway_45mph.yaml"
+SERIAL_CONE_MACHINE_S = 10.0           # s per device: a serial cone machine (issue 13's yardstick)
+
+
+def read_highway(bag: Path) -> dict:
+    """The messages the figures need, as plain data (times in s of sim time)."""
+    from rsb_common import topics
+    from rsb_common.geometry import yaw_from_quaternion
+    from rsb_lead.lead_interfaces import from_time, plan_summary, state_summary
+
+    from .bag import open_reader
+    if not (Path(bag) / "metadata.yaml").exists():
+        raise ValueError(f"{bag}: not a complete bag (no metadata.yaml)")
+    out = {"times": [], "truth": [], "plans": [], "states": [], "lead": [], "localized": []}
+
+    def planar(stamp, pose):
+        q = pose.orientation
+        return (from_time(stamp), pose.position.x, pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+
+    wanted = {topics.GROUND_TRUTH, topics.LEAD_PLAN, topics.LEAD_STATE, topics.SIM_LEAD_TRUTH, topics.LEAD_LOCALIZED}
+    with open_reader(Path(bag)) as reader:
+        conns = [c for c in reader.connections if c.topic in wanted]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == topics.GROUND_TRUTH:
+                out["times"].append(from_time(msg.header.stamp))
+                out["truth"].append([(p.position.x, p.position.y) for p in msg.poses])
+            elif conn.topic == topics.LEAD_PLAN:
+                out["plans"].append(plan_summary(msg))
+            elif conn.topic == topics.LEAD_STATE:
+                out["states"].append(state_summary(msg))
+            elif conn.topic == topics.SIM_LEAD_TRUTH:
+                out["lead"].append(planar(msg.header.stamp, msg.pose.pose))
+            else:
+                out["localized"].append(planar(msg.header.stamp, msg.pose.pose))
+    return out
+
+
+def highway_figures(bag: Path, scenario) -> dict:
+    """The demo's figures from the bag (module docstring); ValueError if the bag lacks what they need."""
+    from rsb_common.geometry import distance_to_polyline
+    from rsb_lead.field_metrics import field_figures
+
+    run = read_highway(bag)
+    if not run["truth"]:
+        raise ValueError(f"{bag}: no /sim/ground_truth messages")
+    if not run["plans"]:
+        raise ValueError(f"{bag}: the lead published no plan (/lead/plan): no station got that far")
+    ids = scenario.barrel_ids()
+    times, truth = np.array(run["times"]), np.array(run["truth"])          # (T,), (T, N, 2) ascending ids
+    xy = {i: truth[:, k] for k, i in enumerate(ids)}
+    targets, deviation = {}, {}
+    for p in run["plans"]:
+        targets.update(p["targets"])
+        during = (times >= p["t0"]) & (times <= p["t0"] + p["makespan_s"])
+        for i in p["ids"]:
+            pts = xy[i][during]
+            if len(pts):
+                deviation[i] = max(deviation.get(i, 0.0), float(distance_to_polyline(pts, p["trajectory"][i][:, 1:3]).max()))
+    figs = field_figures(times, xy, {}, targets, (math.inf, math.inf), scenario.world.work_area, scenario.robot.radius)
+    states = run["states"]
+    final = states[-1] if states else {"phase": "unknown", "reason": "no /lead/state"}
+    started = next((s["time"] for s in states if s["phase"] != "idle"), math.nan)
+    done = next((s["time"] for s in states if s["phase"] == "done"), math.nan)
+    lead = np.array(run["lead"]).reshape(-1, 4)
+    lead_errors = []
+    for t, x, y, _ in run["localized"]:
+        if len(lead):
+            k = int(np.argmin(np.abs(lead[:, 0] - t)))
+            lead_errors.append(math.hypot(x - lead[k, 1], y - lead[k, 2]))
+    n = len(ids)
+    placed = [figs["final_error_m"][i] for i in ids if i in figs["final_error_m"]]
+    return {"phase": final["phase"], "reason": final.get("reason", ""), "devices": n, "stations": len(run["plans"]),
+            "deployment_s": done - started, "per_device_s": (done - started) / n,
+            "serial_cone_machine_s": SERIAL_CONE_MACHINE_S * n, "placed": len(placed),
+            "max_final_error_m": max(placed, default=math.nan), "final_error_m": figs["final_error_m"],
+            "max_deviation_m": max(deviation.values(), default=math.nan),
+            "min_separation_m": figs["min_separation_m"], "collisions": figs["collisions"],
+            "work_area_violations": figs["work_area_violations"],
+            "lead_pose_error_m": lead_errors, "max_lead_pose_error_m": max(lead_errors, default=math.nan)}
+
+
+def format_highway(f: dict) -> str:
+    rows = [("deployment", f"{f['phase']}" + (f" ({f['reason']})" if f["reason"] else "")),
+            ("devices placed", f"{f['placed']} of {f['devices']}, from {f['stations']} stations"),
+            ("deployment time", f"{f['deployment_s']:.1f} s ({f['per_device_s']:.1f} s per device)"),
+            ("serial cone machine, 10 s each", f"{f['serial_cone_machine_s']:.0f} s"),
+            ("max final error (true)", f"{f['max_final_error_m'] * 100:.1f} cm (goal 10)"),
+            ("max deviation from the plan", f"{f['max_deviation_m'] * 100:.1f} cm"),
+            ("min separation", f"{f['min_separation_m']:.2f} m"),
+            ("contacts / work-area exits", f"{f['collisions']} / {f['work_area_violations']}"),
+            ("the lead's own pose error", f"at most {f['max_lead_pose_error_m'] * 100:.1f} cm over "
+                                          f"{len(f['lead_pose_error_m'])} stations")]
+    return "\n".join(f"  {name:<34}{value}" for name, value in rows)
+
+
+def moving_lead_scenario(bag: Path, scenario_path: Path | None):
+    """The run's scenario (given, or the one the bag recorded) if it has a lead block, else None."""
+    from rsb_common.scenario import load_scenario
+
+    if scenario_path is None:
+        from .bag import recorded_scenario
+        recorded = recorded_scenario(bag)
+        scenario_path = Path(recorded) if recorded else None
+    if scenario_path is None or not scenario_path.exists():
+        return None
+    sc = load_scenario(scenario_path)
+    return sc if sc.lead is not None else None
+
+
+def main_analyze_highway(args, scenario) -> int:
+    """`rsb analyze` of a run with a lead that drives the shoulder: the table of format_highway, --json its figures."""
+    try:
+        figs = highway_figures(Path(args.bag), scenario)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"rsb analyze: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"{scenario.name}: a lead that drives the shoulder")
+    print(format_highway(figs))
+    if args.json:
+        Path(args.json).write_text(json.dumps(_jsonable(figs), indent=1))
+        print(f"JSON written to {args.json}")
+    if getattr(args, "report", None):
+        print("rsb analyze: --report draws the fixed-laser field test only; not written for this run", file=sys.stderr)
+    return 0
+
+
+def _jsonable(figs: dict) -> dict:
+    out = dict(figs)
+    out["final_error_m"] = {str(k): v for k, v in figs["final_error_m"].items()}
+    return out
+
+
+def main_demo_highway(args) -> int:
+    """The 45 mph closure (20 devices) through the graph, the barrels' controllers in one barrel_fleet process."""
+    from rsb_common.scenario import load_scenario
+
+    from . import runner
+    scenario_path = Path(args.scenario) if args.scenario != str(paths.FIELD_TEST_SCENARIO) else HIGHWAY_SCENARIO
+    try:
+        scenario = load_scenario(scenario_path)
+    except ValueError as exc:
+        print(f"rsb demo --highway: error: {exc}", file=sys.stderr)
+        return 1
+    if scenario.lead is None:
+        print(f"rsb demo --highway: error: {scenario_path}: no lead block (a lead that drives the shoulder)",
+              file=sys.stderr)
+        return 1
+    folder = paths.RUNS / f"demo-highway-{time.strftime('%Y%m%d-%H%M%S')}"
+    bag = folder / "bag"
+    print(f"[rsb demo] a full-size closure with a lead that drives the shoulder: {scenario_path.name}, "
+          f"{len(scenario.barrels)} devices")
+    run_args = argparse.Namespace(scenario=str(scenario_path), bag=str(bag), barrels=None, duration=args.duration,
+                                  storage="mcap", rtf=1.0, domain_id=None, quiet=False, idle=False, fleet=True,
+                                  live=getattr(args, "live", False), port=getattr(args, "port", 8765))
+    code = runner.main_run(run_args)
+    if (bag / "metadata.yaml").exists():
+        try:
+            figs = highway_figures(bag, scenario)
+        except ValueError as exc:
+            print(f"rsb demo --highway: no analysis: {exc}", file=sys.stderr)
+            return code or 1
+        print("\nthe closure, from the bag:")
+        print(format_highway(figs))
+        (folder / "analysis.json").write_text(json.dumps(_jsonable(figs), indent=1))
+        print(f"\ndemo bag: {bag}")
+    return code

@@ -1,0 +1,48 @@
+"""The full-size 45 mph closure (20 devices, 10 stations) through the real graph with a lead that drives the shoulder
+(issue 13): `rsb run --fleet` (sim with the lead vehicle and the laser riding on it, lead, recorder, one barrel_fleet
+process) completes; from the bag (`rsb analyze`): every device placed within 10 cm of its target (true position), no
+contact, no work-area exit, the safety distance kept, the lead's own pose within 3 cm of the truth where it localized
+itself at each station, and its base never refused a goal."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rsb_common import topics
+from rsb_common.scenario import load_scenario
+
+from conftest import REPO, rsb
+from runhelpers import bag_messages
+
+SCENARIO = REPO / "scenarios" / "highway_45mph.yaml"
+MAX_TRUE_FINAL_ERROR_M = 0.10      # issue 13's goal
+MAX_LEAD_POSE_ERROR_M = 0.03       # the RTK GNSS/INS averaged over the settle (2 cm per fix)
+
+pytestmark = pytest.mark.graph
+
+
+def test_a_full_size_closure_from_a_lead_that_drives_the_shoulder(tmp_path):
+    sc = load_scenario(SCENARIO)
+    bag = tmp_path / "bag"
+    run = rsb("run", SCENARIO, "--bag", bag, "--fleet", "--quiet", timeout=1500)
+    assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-3000:])
+    assert "deployment completed" in run.stdout
+    out = tmp_path / "analysis.json"
+    ana = rsb("analyze", bag, "--json", out, check=True)
+    print(ana.stdout)
+    f = json.loads(out.read_text())
+    assert f["phase"] == "done" and f["stations"] == 10 and f["placed"] == len(sc.barrels) == 20, f
+    assert f["max_final_error_m"] <= MAX_TRUE_FINAL_ERROR_M, f["final_error_m"]
+    assert f["collisions"] == 0 and f["work_area_violations"] == 0, f
+    assert f["min_separation_m"] >= sc.robot.safety_distance, f
+    assert len(f["lead_pose_error_m"]) == 10 and f["max_lead_pose_error_m"] <= MAX_LEAD_POSE_ERROR_M, f
+    # the lead drove: its true pose went from its start past the last station, and the sim's base took every goal
+    lead_x = [m.pose.pose.position.x for _, _, m in bag_messages(bag, topics.SIM_LEAD_TRUTH)]
+    assert lead_x[0] == pytest.approx(sc.lead.start_x) and max(lead_x) > 250.0, (lead_x[0], max(lead_x))
+    refused = [kv.value for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status
+               if st.name == "sim" for kv in st.values if kv.key == "lead.goals_refused"]
+    assert refused and refused[-1] == "0", refused[-3:]
+    timeouts = [int(kv.value) for _, _, d in bag_messages(bag, topics.DIAGNOSTICS) for st in d.status
+                if st.name == "sim" for kv in st.values if kv.key == "lockstep_timeouts"]
+    assert timeouts and timeouts[-1] == 0, timeouts[-5:]
