@@ -52,19 +52,25 @@ def test_the_45_mph_closure_is_deployed_in_process_from_a_lead_that_drives_and_l
     """The nodes' code without DDS (rsb_experiments.highway): the lead's StationedDeployment sends its base (the sim's
     LeadVehicle, steering on its own estimate) to each station, localizes itself there from its pose source (the
     scenario's RTK GNSS/INS) and the barrels it placed, deploys that station's barrels from their drop tracks with the
-    laser riding on it, and drives on; the closure ends within the field test's 5 cm of the true targets."""
+    laser riding on it, and drives on; the closure ends within the field test's 5 cm of the true targets. Then it
+    collects the closure from the deployment's tracks, the stations in reverse, each barrel back to its drop spot."""
     from rsb_experiments.highway import run_highway
     sc = load_scenario(SHIPPED[45][0])
-    r = run_highway(sc, seed=3)
+    r = run_highway(sc, seed=3, retrieve=True)
     assert r.phase == "done", r.reason
     assert r.stations == 10 and sorted(r.final_errors) == sc.barrel_ids()
     assert max(r.final_errors.values()) <= 0.05, r.final_errors
     assert r.collisions == 0 and r.work_area_violations == 0
     assert r.min_separation_m >= sc.robot.safety_distance
-    assert len(r.lead_errors) == r.stations and r.max_lead_error_m <= 0.03, r.lead_errors
+    assert r.max_lead_error_m <= 0.03, r.lead_errors
+    back = r.retrieval
+    assert back is not None and back.phase == "done", back
+    assert back.stations == 5 and max(back.final_errors.values()) <= 0.05, back.final_errors
+    assert len(r.lead_errors) == r.stations + back.stations
     print(f"45 mph in process: {r.time_s:.1f} s ({r.per_device_s:.1f} s per device), max final error "
           f"{max(r.final_errors.values()) * 100:.1f} cm, the lead's own pose at its stations within "
-          f"{r.max_lead_error_m * 100:.1f} cm")
+          f"{r.max_lead_error_m * 100:.1f} cm; retrieval {back.time_s:.1f} s from {back.stations} stations, each "
+          f"barrel within {max(back.final_errors.values()) * 100:.1f} cm of its drop spot")
 
 
 def test_rsb_campaign_runs_a_highway_closure_by_seeds(tmp_path):

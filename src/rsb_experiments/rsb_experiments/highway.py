@@ -9,6 +9,9 @@ it (the scan is cast from the vehicle's true laser pose), and the lead turns the
 the map frame with the pose it estimated (`scan_pose`). Its pose source is the simulator's
 PoseSource with the scenario's `lead.pose_noise`, at POSE_RATE_HZ.
 
+With retrieve=True the closure is then collected the same way, the stations in reverse, each barrel back
+to its drop spot, from the deployment's tracks.
+
 The seed draws the laser's noise, the pose source's errors and how each barrel lands when dropped:
 up to DROP_JITTER_M from its spot and DROP_YAW_JITTER off its heading. The lead plans from the
 nominal drop.
@@ -43,6 +46,15 @@ POSE_RATE_HZ = 10.0                      # the lead's pose source (sim_node's le
 
 
 @dataclass
+class Retrieval:
+    phase: str
+    reason: str
+    time_s: float                 # sim time from the retrieval's start to its last station's end
+    stations: int
+    final_errors: dict            # id -> m, true position to its drop spot
+
+
+@dataclass
 class HighwayResult:
     phase: str                    # "done", or the phase it ended in
     reason: str
@@ -53,6 +65,7 @@ class HighwayResult:
     collisions: int               # contacts (true centres < 2 radii), counted as the field test counts them
     work_area_violations: int     # a barrel centre leaving the work area, likewise
     lead_errors: tuple = ()       # per station: (m, position error of the lead's own localized pose; landmarks used)
+    retrieval: Retrieval | None = None   # with retrieve=True, after a completed deployment
 
     @property
     def per_device_s(self) -> float:
@@ -79,60 +92,98 @@ def planner_now(scenario, **config):
 
 def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), errors: OdometryErrors = OdometryErrors(),
                 deploy: DeployConfig = DeployConfig(), controller=ControllerConfig,
-                station: StationConfig | None = None) -> HighwayResult:
-    """Deploy the scenario's closure (it has a lead block) station by station in process."""
+                station: StationConfig | None = None, retrieve: bool = False) -> HighwayResult:
+    """Deploy the scenario's closure (it has a lead block) station by station in process; retrieve: then collect it,
+    the stations in reverse, each barrel back to its drop spot (from the deployment's tracks)."""
     plan = plan_with_stations(scenario)
     if not plan.report["ok"]:
         raise ValueError(f"{scenario.source}: the stationed plan is invalid: {'; '.join(plan.report['problems'])}")
-    ids, radius, lead = scenario.barrel_ids(), scenario.robot.radius, scenario.lead
+    ids, lead = scenario.barrel_ids(), scenario.lead
     rng = np.random.default_rng(seed)
     nominal = {b.id: tuple(b.pose) for b in scenario.barrels}
     landed = [(x + rng.uniform(-DROP_JITTER_M, DROP_JITTER_M), y + rng.uniform(-DROP_JITTER_M, DROP_JITTER_M),
                yaw + rng.uniform(-DROP_YAW_JITTER, DROP_YAW_JITTER)) for x, y, yaw in (nominal[i] for i in ids)]
     ctls = [LocalController(controller(barrel_id=i)) for i in ids]
-    h = Harness(landed, ctls, plant, errors)
-    lp = LaserParams(resolution_deg=scenario.laser.resolution_deg, max_range=scenario.laser.max_range)
-    circles_w, segments = world_geometry(scenario.world.features)
-    vehicle = LeadVehicle(LeadVehicleParams.from_spec(lead), lead.start_pose)
-    source = PoseSource(PoseNoiseParams.from_spec(lead.pose_noise), seed=rng)
-    sd = StationedDeployment(scenario, plan, deploy, planner_now(scenario, time_law=deploy.time_law),
-                             station, scenario.world.work_area)
-    loc = Localizer(sd.scan_pose, DetectorParams(radius=radius))
-    seq = {i: 0 for i in ids}
-    index = {i: k for k, i in enumerate(ids)}
-    times, truth, lead_errors = [], [], []
-    pose_every = max(1, round(1.0 / (POSE_RATE_HZ * h.control_period)))
-    sd.on_lead_pose(0.0, source.measure(vehicle.true_pose), source.covariance)
-    sd.start(h.t)
-    station_began, k = h.t, sd.k
-    periods = 0
-    while sd.phase not in (DONE, FAILED, STOPPED):
-        if sd.k != k:
-            station_began, k = h.t, sd.k
-        if h.t - station_began > STEP_TIMEOUT_S:
-            sd.stop(h.t, f"station {sd.k + 1} not done within {STEP_TIMEOUT_S:g} s")
-            break
-        goal = sd.drive_goal
-        if goal is not None and vehicle.arrived and vehicle.goal is None:
-            # the base steers on its own estimate: it stops where the pose source reads the goal
-            target = goal - source.drift[0]
-            if abs(target - vehicle.true_pose[0]) > 1e-3:
-                vehicle.drive_to(target)
-        loc.laser_pose = sd.scan_pose
-        lead_period(h, sd, ctls, ids, seq, vehicle.laser_pose, lp, loc, circles_w, segments, radius, rng)
-        if len(sd.localized) > len(lead_errors):
-            _, _, est, _, used = sd.localized[-1]
-            tx, ty, _ = vehicle.true_pose
-            lead_errors.append((math.hypot(est[0] - tx, est[1] - ty), used))
-        h.run(h.control_period)
-        vehicle.step(h.control_period)
-        periods += 1
-        if periods % pose_every == 0:
-            sd.on_lead_pose(h.t, source.measure(vehicle.true_pose), source.covariance)
-        times.append(h.t)
-        truth.append(h.plant.pose[:, :2].copy())
-    track = np.array(truth)
-    figs = field_figures(times, {i: track[:, index[i]] for i in ids}, {}, plan.targets, (math.inf, math.inf),
-                         scenario.world.work_area, radius)
-    return HighwayResult(sd.phase, sd.reason, h.t, len(plan.steps), figs["final_error_m"], figs["min_separation_m"],
-                         figs["collisions"], figs["work_area_violations"], tuple(lead_errors))
+    w = _World(scenario, Harness(landed, ctls, plant, errors), ctls, rng,
+               LeadVehicle(LeadVehicleParams.from_spec(lead), lead.start_pose),
+               PoseSource(PoseNoiseParams.from_spec(lead.pose_noise), seed=rng))
+    planner_for = planner_now(scenario, time_law=deploy.time_law)
+    sd = StationedDeployment(scenario, plan, deploy, planner_for, station, scenario.world.work_area)
+    lead_errors = w.run(sd)
+    figs = w.figures(plan.targets)
+    result = HighwayResult(sd.phase, sd.reason, w.h.t, len(plan.steps), figs["final_error_m"],
+                           figs["min_separation_m"], figs["collisions"], figs["work_area_violations"], lead_errors)
+    if not retrieve or sd.phase != DONE:
+        return result
+    back = plan_with_stations(scenario, retrieve=True)
+    if not back.report["ok"]:
+        raise ValueError(f"{scenario.source}: the retrieval plan is invalid: {'; '.join(back.report['problems'])}")
+    began = w.h.t
+    rd = StationedDeployment(scenario, back, deploy, planner_for, station, scenario.world.work_area, tracks=sd.tracks)
+    lead_errors += w.run(rd)
+    figs = w.figures({i: tuple(nominal[i][:2]) for i in ids})
+    result.retrieval = Retrieval(rd.phase, rd.reason, w.h.t - began, len(back.steps), figs["final_error_m"])
+    result.min_separation_m = figs["min_separation_m"]
+    result.collisions, result.work_area_violations = figs["collisions"], figs["work_area_violations"]
+    result.lead_errors = lead_errors
+    return result
+
+
+class _World:
+    """The plant, the barrels' controllers, the laser, the lead vehicle and its pose source, stepped together."""
+
+    def __init__(self, scenario, h: Harness, ctls, rng, vehicle: LeadVehicle, source: PoseSource):
+        self.scenario, self.h, self.ctls, self.rng = scenario, h, ctls, rng
+        self.vehicle, self.source = vehicle, source
+        self.ids, self.radius = scenario.barrel_ids(), scenario.robot.radius
+        self.lp = LaserParams(resolution_deg=scenario.laser.resolution_deg, max_range=scenario.laser.max_range)
+        self.circles_w, self.segments = world_geometry(scenario.world.features)
+        self.seq = {i: 0 for i in self.ids}
+        self.times, self.truth = [], []
+        self.pose_every = max(1, round(1.0 / (POSE_RATE_HZ * h.control_period)))
+        self.periods = 0
+
+    def sd_pose(self, sd) -> None:
+        sd.on_lead_pose(self.h.t, self.source.measure(self.vehicle.true_pose), self.source.covariance)
+
+    def run(self, sd) -> tuple:
+        """Run a StationedDeployment to its end; per station (m, the lead's own position error; landmarks used)."""
+        h, vehicle, source = self.h, self.vehicle, self.source
+        loc = Localizer(sd.scan_pose, DetectorParams(radius=self.radius))
+        lead_errors = []
+        self.sd_pose(sd)
+        sd.start(h.t)
+        station_began, k = h.t, sd.k
+        while sd.phase not in (DONE, FAILED, STOPPED):
+            if sd.k != k:
+                station_began, k = h.t, sd.k
+            if h.t - station_began > STEP_TIMEOUT_S:
+                sd.stop(h.t, f"station {sd.k + 1} not done within {STEP_TIMEOUT_S:g} s")
+                break
+            goal = sd.drive_goal
+            if goal is not None and vehicle.arrived:
+                # the base steers on its own estimate: it stops where the pose source reads the goal
+                target = goal - source.drift[0]
+                if abs(target - vehicle.true_pose[0]) > 1e-3:
+                    vehicle.drive_to(target)
+            loc.laser_pose = sd.scan_pose
+            lead_period(h, sd, self.ctls, self.ids, self.seq, vehicle.laser_pose, self.lp, loc, self.circles_w,
+                        self.segments, self.radius, self.rng)
+            if len(sd.localized) > len(lead_errors):
+                _, _, est, _, used = sd.localized[-1]
+                tx, ty, _ = vehicle.true_pose
+                lead_errors.append((math.hypot(est[0] - tx, est[1] - ty), used))
+            h.run(h.control_period)
+            vehicle.step(h.control_period)
+            self.periods += 1
+            if self.periods % self.pose_every == 0:
+                self.sd_pose(sd)
+            self.times.append(h.t)
+            self.truth.append(h.plant.pose[:, :2].copy())
+        return tuple(lead_errors)
+
+    def figures(self, goals: dict) -> dict:
+        track = np.array(self.truth)
+        index = {i: k for k, i in enumerate(self.ids)}
+        return field_figures(self.times, {i: track[:, index[i]] for i in self.ids}, {}, goals, (math.inf, math.inf),
+                             self.scenario.world.work_area, self.radius)

@@ -140,7 +140,8 @@ class LeadNode(Node):
                                      qos_profile("radio_stream"))
         self.create_subscription(LaserScan, topics.SCAN, self._on_scan, qos_profile("sensor"))
         self.moving = self.scenario.lead is not None    # the lead drives the shoulder, station by station
-        self._goal_sent_at, self._localized_sent = -math.inf, 0
+        self._goal_sent_at, self._localized_sent, self._localized_of = -math.inf, 0, None
+        self._lead_pose = None           # (time, pose, covariance) of the latest /lead/pose
         if self.moving:
             self.goal_pub = self.create_publisher(PoseStamped, topics.LEAD_GOAL_POSE, rel)
             self.localized_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_LOCALIZED,
@@ -286,10 +287,14 @@ class LeadNode(Node):
         if busy:
             return busy
         if self.moving:
-            if targets is not None:
-                return (f"a lead that drives the shoulder deploys the scenario's goal only: the {what} is not run "
-                        "by the node graph yet")
-            self._starting = (self.pool.submit(plan_with_stations, self.scenario), None, what)
+            retrieval = what == "retrieval"
+            if targets is not None and not retrieval:
+                return (f"a lead that drives the shoulder deploys the scenario's goal or retrieves it: the {what} is "
+                        "not run by the node graph yet")
+            d = self.deployment
+            if retrieval and not (isinstance(d, StationedDeployment) and d.phase == DONE and not d.stationed.retrieve):
+                return "a retrieval from the shoulder starts from a completed deployment (the lead's tracks of it)"
+            self._starting = (self.pool.submit(plan_with_stations, self.scenario, None, retrieval), None, what)
             return ""
         self._starting = (self.pool.submit(goal_problem, self.scenario, self.planner_cfg, self.ids, targets),
                           targets, what)
@@ -326,8 +331,11 @@ class LeadNode(Node):
                 self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None),
                                              self.scenario.world.work_area)
             else:
-                self.deployment = StationedDeployment(self.scenario, stationed, self.deploy_cfg,
-                                                      self._station_planner, work_area=self.scenario.world.work_area)
+                self.deployment = StationedDeployment(
+                    self.scenario, stationed, self.deploy_cfg, self._station_planner,
+                    work_area=self.scenario.world.work_area, tracks=old.tracks if stationed.retrieve else None)
+                if self._lead_pose is not None:
+                    self.deployment.on_lead_pose(*self._lead_pose)
                 self.get_logger().info(f"{what}: {len(stationed.steps)} stations, {stationed.duration_s:.0f} s "
                                        "planned")
         else:
@@ -499,8 +507,9 @@ class LeadNode(Node):
             self.get_logger().warn(f"{topics.LEAD_POSE}: ignored a pose in frame {msg.header.frame_id!r} or not "
                                    f"finite (a finite pose in '{topics.MAP_FRAME}')", throttle_duration_sec=5.0)
             return
+        self._lead_pose = (self._now(), pose, cov)
         if isinstance(self.deployment, StationedDeployment):
-            self.deployment.on_lead_pose(self._now(), pose, cov)
+            self.deployment.on_lead_pose(*self._lead_pose)
 
     def _drive_lead(self, now: float) -> None:
         """The base's goal while the lead drives (repeated at GOAL_PERIOD), and its pose at each station once."""
@@ -515,6 +524,8 @@ class LeadNode(Node):
             self.goal_pub.publish(goal)
         elif d.drive_goal is None:
             self._goal_sent_at = -math.inf
+        if self._localized_of is not d:
+            self._localized_of, self._localized_sent = d, 0
         while self._localized_sent < len(d.localized):
             _, _, pose, cov, _ = d.localized[self._localized_sent]
             self._localized_sent += 1

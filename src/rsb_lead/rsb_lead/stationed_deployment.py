@@ -14,6 +14,10 @@ ROS-free. The lead follows its stationed plan (station_plan.plan_with_stations, 
 4. When that Deployment is done, its barrels' fixes become landmarks and the lead drives on. After the
    last station the formation guard of the last Deployment watches its barrels.
 
+Retrieval (a plan with retrieve=True) runs the same way, the stations in reverse, each barrel back to its
+drop spot. It starts from the deployment's tracks: every barrel is known where it stands, and every one
+not yet retrieved is a landmark.
+
 The interface is the Deployment's (phase, reason, tracks, tick, on_scan, on_odom, stop, ...), so the
 lead node drives both the same way; its extra inputs are `on_lead_pose` and its outputs `drive_goal`,
 `scan_pose` (the laser pose to turn this scan into the map frame with) and `localized` (the lead's
@@ -86,9 +90,10 @@ def mean_pose(poses) -> tuple:
 
 class StationedDeployment:
     def __init__(self, scenario, plan, cfg: DeployConfig, planner_for, station: StationConfig | None = None,
-                 work_area=None):
+                 work_area=None, tracks: dict | None = None):
         """plan: station_plan.StationedPlan of the scenario (it has a lead block); planner_for(laser_pose, targets,
-        standing) -> a planner callable for that station's Deployment (starts -> future of its PlanResult)."""
+        standing) -> a planner callable for that station's Deployment (starts -> future of its PlanResult);
+        tracks: every barrel's track where it stands (a retrieval: the deployment's), else their drop tracks."""
         if scenario.lead is None:
             raise ValueError(f"{scenario.source}: a stationed deployment needs the scenario's lead block")
         self.scenario, self.stationed, self.cfg = scenario, plan, cfg
@@ -99,7 +104,17 @@ class StationedDeployment:
         self.noise = scenario.lead.pose_noise
         self.ids = sorted(plan.starts)
         # the lead set every barrel down itself: it knows them from the drop (identity carried, never re-identified)
-        self.tracks = {i: dropped_track(plan.starts[i][:2], plan.starts[i][2]) for i in self.ids}
+        if tracks is not None:
+            missing = [i for i in self.ids if i not in tracks or tracks[i].fix is None]
+            if missing:
+                raise ValueError(f"no fix of barrels {missing} to start from")
+            self.tracks = {i: tracks[i] for i in self.ids}
+        else:
+            self.tracks = {i: dropped_track(plan.starts[i][:2], plan.starts[i][2]) for i in self.ids}
+        # landmarks: barrels the laser has fixed that stand still (placed ones, or on a retrieval all not yet moved)
+        self.landmark_ids = set(self.ids) if tracks is not None else set()
+        # where each barrel goes: its target, or on a retrieval back to its drop spot
+        self.goals = {i: tuple(plan.starts[i][:2]) if plan.retrieve else tuple(plan.targets[i]) for i in self.ids}
         self._phase, self.reason = IDLE, ""
         self.stage, self.k, self.sub = None, -1, None
         self.done_subs = []
@@ -177,6 +192,10 @@ class StationedDeployment:
         """Begin with the drive to the first station (tracks: ignored, every barrel is known from its drop)."""
         self._phase = EXECUTE
         self.events.append((now, EXECUTE))
+        if self._pose is not None:
+            self._x_from = self._pose[1][0]
+        elif self.stationed.retrieve:      # it stands where the deployment ended: the drive is timed at the first pose
+            self._x_from = None
         self._next_station(now)
 
     def stop(self, now: float, reason: str) -> None:
@@ -264,6 +283,7 @@ class StationedDeployment:
             return []
         cmds = self._drain(self.sub.tick(now))
         if self.sub.phase == DONE:
+            self.landmark_ids |= set(self.step.barrels)      # fixed by the laser where they now stand
             self.log.append(("info", f"station {self.k + 1} of {len(self.stationed.steps)} done: barrels "
                                      f"{list(self.step.barrels)}"))
             if self.k + 1 >= len(self.stationed.steps):
@@ -292,16 +312,32 @@ class StationedDeployment:
         st = self.step
         self.stage, self.drive_goal = DRIVE, float(st.vehicle_x)
         x_now = self._pose[1][0] if self._pose is not None else self._x_from
-        lead = self.scenario.lead
-        self._goal_sent = (now, profile_time(abs(st.vehicle_x - x_now), lead.max_speed, lead.max_accel))
-        self.driven += abs(st.vehicle_x - self._x_from)
+        self._goal_sent = (now, None if x_now is None else self._drive_time(x_now))
+        if self._x_from is not None:
+            self.driven += abs(st.vehicle_x - self._x_from)
         self._x_from = st.vehicle_x
+        took = f"{self._goal_sent[1]:.1f} s" if self._goal_sent[1] is not None else "timed at its first pose fix"
         self.log.append(("info", f"driving to station {self.k + 1} of {len(self.stationed.steps)} at x = "
-                                 f"{st.vehicle_x:.1f} m for barrels {list(st.barrels)} ({self._goal_sent[1]:.1f} s)"))
+                                 f"{st.vehicle_x:.1f} m for barrels {list(st.barrels)} ({took})"))
+
+    def _drive_time(self, x_from: float) -> float:
+        lead = self.scenario.lead
+        return profile_time(abs(self.step.vehicle_x - x_from), lead.max_speed, lead.max_accel)
 
     def _drive(self, now: float) -> None:
         sent, took = self._goal_sent
         c = self.station_cfg
+        if took is None:
+            if self._pose is not None:
+                took = self._drive_time(self._pose[1][0])
+                self.driven += abs(self.step.vehicle_x - self._pose[1][0])
+                self._goal_sent = (sent, took)
+            elif now > sent + c.drive_timeout_s:
+                self._fail(now, f"the lead has no pose estimate {now - sent:.0f} s after it set off for station "
+                                f"{self.k + 1}")
+                return
+            else:
+                return
         if now < sent + took + c.arrive_margin_s:
             return
         near = self._pose is not None and now - self._pose[0] < 1.0 and \
@@ -328,7 +364,8 @@ class StationedDeployment:
                             + [nz.heading_walk ** 2 * d])
         prior = laser_from_vehicle(vehicle, self.mount)
         used = 0
-        placed = {i: self.tracks[i].fix for d_ in self.done_subs for i in d_.ids if self.tracks[i].fix is not None}
+        placed = {i: self.tracks[i].fix for i in sorted(self.landmark_ids - set(st.barrels))
+                  if self.tracks[i].fix is not None}
         if len(placed) >= 2 and self._settle_scans:
             scan_pose, dets = self._settle_scans[-1]
             if dets:
@@ -348,7 +385,7 @@ class StationedDeployment:
         self.log.append(("info", f"station {self.k + 1}: the lead localized itself at ({localized[0]:.2f}, "
                                  f"{localized[1]:.2f}, {math.degrees(localized[2]):.1f} deg) from {n} pose fixes"
                          + (f" and {used} placed barrels" if used else "")))
-        targets = {i: tuple(self.stationed.targets[i]) for i in st.barrels}
+        targets = {i: self.goals[i] for i in st.barrels}
         standing = {i: tr.fix for i, tr in self.tracks.items() if i not in targets and tr.fix is not None}
         self.sub = Deployment(list(st.barrels), self.cfg, self.planner_for(self.laser_pose, targets, standing),
                               self.work_area)

@@ -100,14 +100,11 @@ def test_placed_barrels_seen_again_correct_the_lead_pose_at_the_next_station(hig
     sd = StationedDeployment(sc, plan, DeployConfig(), _recording_planner([]), StationConfig(landmark_gate=1.0))
     st = plan.steps[1]
     placed = {i: tuple(plan.targets[i]) for i in plan.steps[0].barrels}
-    placed[st.barrels[0]] = tuple(plan.targets[st.barrels[0]])      # a third one (a test's liberty: any placed fix)
+    third = plan.steps[2].barrels[0]
+    placed[third] = tuple(plan.targets[third])      # a third one (a test's liberty: any placed fix)
     for i, xy in placed.items():
         sd.tracks[i] = dropped_track(xy, 0.0)
-
-    class _Done:
-        ids = list(placed)
-        phase, final_errors, max_deviation = "done", {}, 0.0
-    sd.done_subs.append(_Done())
+    sd.landmark_ids |= set(placed)
     sd._phase, sd.k, sd._x_from = "execute", 0, plan.steps[0].vehicle_x
     sd._next_station(0.0)
     assert sd.k == 1
