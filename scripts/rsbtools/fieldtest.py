@@ -136,13 +136,15 @@ def _highway_campaign(base, args) -> int:
         rows.append({"seed": seed, "phase": r.phase, "reason": r.reason, "time_s": r.time_s,
                      "per_device_s": r.per_device_s, "stations": r.stations,
                      "max_final_error_m": max(r.final_errors.values()), "min_separation_m": r.min_separation_m,
-                     "collisions": r.collisions, "work_area_violations": r.work_area_violations})
+                     "collisions": r.collisions, "work_area_violations": r.work_area_violations,
+                     "max_lead_pose_error_m": r.max_lead_error_m})
     done = [r for r in rows if r["phase"] == "done"]
     summary = {"runs": len(rows), "completed": len(done), "collisions": sum(r["collisions"] for r in rows),
                "work_area_violations": sum(r["work_area_violations"] for r in rows),
                "min_separation_m": min(r["min_separation_m"] for r in rows),
                "max_final_error_m": max((r["max_final_error_m"] for r in done), default=math.nan),
-               "time_s_max": max(r["time_s"] for r in rows), "per_device_s_max": max(r["per_device_s"] for r in rows)}
+               "time_s_max": max(r["time_s"] for r in rows), "per_device_s_max": max(r["per_device_s"] for r in rows),
+               "max_lead_pose_error_m": max(r["max_lead_pose_error_m"] for r in rows)}
     n = len(base.barrels)
     print(f"\n{summary['runs']} closures ({base.name}, {n} devices from {rows[0]['stations']} stations, seeds "
           f"{seeds[0]}..{seeds[-1]}):")
@@ -151,6 +153,7 @@ def _highway_campaign(base, args) -> int:
     print(f"  work-area violations:   {summary['work_area_violations']}")
     print(f"  min separation:         {summary['min_separation_m']:.2f} m")
     print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (goal 10)")
+    print(f"  the lead's own pose:    within {summary['max_lead_pose_error_m'] * 100:.1f} cm where it localized itself")
     print(f"  deployment time:        at most {summary['time_s_max']:.1f} s, {summary['per_device_s_max']:.1f} s per "
           f"device (a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s)")
     return _campaign_end(rows, summary, args)
