@@ -27,7 +27,7 @@ SERIAL_CONE_MACHINE_S = 10.0           # s per device: a serial cone machine (is
 def read_highway(bag: Path) -> dict:
     """The messages the figures need, as plain data (times in s of sim time)."""
     from rsb_common import topics
-    from rsb_common.geometry import yaw_from_quaternion
+    from rsb_common.ros_adapter import pose_to_planar
     from rsb_lead.lead_interfaces import from_time, plan_summary, state_summary
 
     from .bag import open_reader
@@ -36,8 +36,7 @@ def read_highway(bag: Path) -> dict:
     out = {"times": [], "truth": [], "plans": [], "states": [], "lead": [], "localized": []}
 
     def planar(stamp, pose):
-        q = pose.orientation
-        return (from_time(stamp), pose.position.x, pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        return (from_time(stamp), *pose_to_planar(pose))
 
     wanted = {topics.GROUND_TRUTH, topics.LEAD_PLAN, topics.LEAD_STATE, topics.SIM_LEAD_TRUTH, topics.LEAD_LOCALIZED}
     with open_reader(Path(bag)) as reader:

@@ -8,7 +8,7 @@ import signal
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .geometry import quaternion_from_yaw
+from .geometry import quaternion_from_yaw, yaw_from_quaternion
 from .topics import QOS
 
 
@@ -69,6 +69,32 @@ def planar_to_pose(x: float, y: float, yaw: float):
     o = pose.orientation
     o.x, o.y, o.z, o.w = quaternion_from_yaw(float(yaw))
     return pose
+
+
+def pose_to_planar(pose) -> tuple[float, float, float]:
+    """(x, y, yaw) of a geometry_msgs/Pose (the inverse of planar_to_pose)."""
+    q = pose.orientation
+    return float(pose.position.x), float(pose.position.y), yaw_from_quaternion(q.x, q.y, q.z, q.w)
+
+
+PLANAR_AXES = (0, 1, 5)     # x, y and yaw in a ROS 6x6 (x, y, z, roll, pitch, yaw) row-major covariance
+
+
+def planar_covariance(covariance36) -> list:
+    """The 3x3 (x, y, yaw) block of a ROS 6x6 row-major covariance."""
+    return [[float(covariance36[6 * r + k]) for k in PLANAR_AXES] for r in PLANAR_AXES]
+
+
+def covariance36(planar, unestimated: float) -> list:
+    """A ROS 6x6 row-major covariance from a 3x3 (x, y, yaw) one; z, roll and pitch get `unestimated` on the
+    diagonal."""
+    full = [0.0] * 36
+    for r, rr in enumerate(PLANAR_AXES):
+        for k, kk in enumerate(PLANAR_AXES):
+            full[6 * rr + kk] = float(planar[r][k])
+    for a in (2, 3, 4):
+        full[7 * a] = float(unestimated)
+    return full
 
 
 class ParameterInvalid(Exception):

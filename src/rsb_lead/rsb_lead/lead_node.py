@@ -42,14 +42,16 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rsb_common import time_law, topics
-from rsb_common.geometry import yaw_from_quaternion
 from rsb_common.integrity import RadioKeyError, load_key, seal_command, seal_heartbeat, status_authentic
 from rsb_common.ros_adapter import (
     ParameterInvalid,
+    covariance36,
     declare_params,
     log_at,
+    planar_covariance,
     planar_to_pose,
     pose_to_msg,
+    pose_to_planar,
     qos_profile,
     require_positive,
     run_node,
@@ -492,18 +494,14 @@ class LeadNode(Node):
         if stamp <= self._odom_stamp.get(i, -math.inf):
             return
         self._odom_stamp[i] = stamp
-        q = msg.pose.pose.orientation
-        yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         twist = msg.twist.twist
-        self.deployment.on_odom(i, (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw), stamp,
-                                (twist.linear.x, twist.angular.z))
+        self.deployment.on_odom(i, pose_to_planar(msg.pose.pose), stamp, (twist.linear.x, twist.angular.z))
 
     def _on_lead_pose(self, msg: PoseWithCovarianceStamped) -> None:
         """The lead's own localization (GNSS and odometry): x, y, yaw and their 3x3 block of the 6x6 covariance."""
-        q, c = msg.pose.pose.orientation, msg.pose.covariance
-        pose = (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-        cov = [[c[6 * r + k] for k in (0, 1, 5)] for r in (0, 1, 5)]
-        if msg.header.frame_id != topics.MAP_FRAME or not all(math.isfinite(v) for v in (*pose, *c[:2], c[35])):
+        pose, cov = pose_to_planar(msg.pose.pose), planar_covariance(msg.pose.covariance)
+        if msg.header.frame_id != topics.MAP_FRAME or not all(math.isfinite(v) for v in (*pose, cov[0][0], cov[0][1],
+                                                                                          cov[2][2])):
             self.get_logger().warn(f"{topics.LEAD_POSE}: ignored a pose in frame {msg.header.frame_id!r} or not "
                                    f"finite (a finite pose in '{topics.MAP_FRAME}')", throttle_duration_sec=5.0)
             return
@@ -532,11 +530,7 @@ class LeadNode(Node):
             msg = PoseWithCovarianceStamped()
             msg.header.stamp, msg.header.frame_id = self.get_clock().now().to_msg(), topics.MAP_FRAME
             msg.pose.pose = planar_to_pose(*pose)
-            full = [0.0] * 36
-            for r, rr in enumerate((0, 1, 5)):
-                for k, kk in enumerate((0, 1, 5)):
-                    full[6 * rr + kk] = float(cov[r][k])
-            msg.pose.covariance = full
+            msg.pose.covariance = covariance36(cov, unestimated=0.0)
             self.localized_pub.publish(msg)
 
     def _on_scan(self, msg: LaserScan) -> None:

@@ -41,6 +41,7 @@ from rsb_common import topics
 from rsb_common.raycast import world_geometry
 from rsb_common.ros_adapter import (
     ParameterInvalid,
+    covariance36,
     declare_params,
     planar_to_pose,
     qos_profile,
@@ -462,11 +463,7 @@ class SimNode(Node):
         msg = PoseWithCovarianceStamped()
         msg.header.stamp, msg.header.frame_id = _stamp(t), topics.MAP_FRAME
         msg.pose.pose = planar_to_pose(*self.pose_source.measure(self.vehicle.true_pose))
-        c = self.pose_source.covariance
-        cov = [0.0] * 36
-        cov[0], cov[7], cov[35] = float(c[0, 0]), float(c[1, 1]), float(c[2, 2])   # x, y, yaw (ROS row-major 6x6)
-        cov[14] = cov[21] = cov[28] = 1e6                                         # z, roll, pitch: not estimated
-        msg.pose.covariance = cov
+        msg.pose.covariance = covariance36(self.pose_source.covariance, unestimated=1e6)   # z, roll, pitch: not estimated
         self.lead_pose_pub.publish(msg)
 
     def _publish_markers(self, t: float) -> None:
