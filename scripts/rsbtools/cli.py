@@ -43,6 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed + runs - 1 (default 1)")
     cp.add_argument("--scenario", default=str(paths.FIELD_TEST_SCENARIO))
     cp.add_argument("--max-time", type=float, default=150.0, help="sim seconds per run at most (default 150)")
+    cp.add_argument("--shifts", type=int, default=2, help="a scenario with goal.moving_zone: shifts per run, each a "
+                    "column further (default 2)")
     cp.add_argument("--json", default=None)
 
     r = sub.add_parser("run", help="start sim, lead, N barrels and the recorder; stop them all at the end")
@@ -123,6 +125,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="closure layout: tangent (activity area) length, m (full size); default: the barrels left")
     g.add_argument("--downstream-taper", type=float, default=None,
                    help="closure layout: downstream taper length, m (full size; MUTCD: 50-100 ft per lane)")
+    g.add_argument("--zone-speed", type=float, default=None,
+                   help="highway: a moving work zone (goal.moving_zone) advancing at this many m/min")
+    g.add_argument("--zone-length", type=float, default=30.0, help="highway, --zone-speed: its activity area, m "
+                                                                   "(default 30)")
+    g.add_argument("--zone-shifts", type=int, default=4, help="highway, --zone-speed: the road reaches this many "
+                                                              "columns further, for the shifts it runs (default 4)")
     g.add_argument("--targets", default=None, help="targets: a YAML file with a list of [x, y] (m, map frame)")
     g.add_argument("--staging", choices=("rows", "random"), default="rows",
                    help="closure, targets: barrels in rows on the shoulder (default) or at seeded random places there")
@@ -227,11 +235,15 @@ def _scenario(args) -> int:
                     if explicit is None else f"{args.barrels} barrels to explicit targets, staged on the shoulder "
                                              f"({args.staging})")
         elif args.kind == "highway":
-            doc = scenes.highway_scene(args.speed_mph, args.barrels, layout or None, lanes=args.lanes, seed=args.seed)
+            zone = None if args.zone_speed is None else {"speed": args.zone_speed / 60.0, "length": args.zone_length}
+            doc = scenes.highway_scene(args.speed_mph, args.barrels, layout or None, lanes=args.lanes, seed=args.seed,
+                                       zone=zone, zone_shifts=args.zone_shifts if zone else 0)
             parts = ("merging taper and tangent" if not layout else
                      "full closure (" + ", ".join(f"{k.replace('_', ' ')} {v:g} m" for k, v in layout.items()) + ")")
             what = (f"{args.barrels} barrels close the right lane at {args.speed_mph:g} mph at full size: {parts}; "
-                    f"the lead drives the shoulder and drops each barrel beside its target")
+                    f"the lead drives the shoulder and drops each barrel beside its target"
+                    + ("" if zone is None else f"; a moving work zone of {args.zone_length:g} m at "
+                                               f"{args.zone_speed:g} m/min, the road {args.zone_shifts} columns longer"))
         else:
             doc = scenes.random_scene(args.barrels, args.seed, args.resolution)
             what = f"{args.barrels} barrels, random starts and targets (seed {args.seed})"

@@ -81,6 +81,8 @@ def main_campaign(args) -> int:
         print(f"rsb campaign: error: --runs must be >= 1, got {args.runs}", file=sys.stderr)
         return 1
     base = load_scenario(args.scenario)
+    if base.moving_zone is not None:
+        return _zone_campaign(base, args)
     if base.lead is not None:
         return _highway_campaign(base, args)
     rows = []
@@ -156,6 +158,58 @@ def _highway_campaign(base, args) -> int:
     print(f"  the lead's own pose:    within {summary['max_lead_pose_error_m'] * 100:.1f} cm where it localized itself")
     print(f"  deployment time:        at most {summary['time_s_max']:.1f} s, {summary['per_device_s_max']:.1f} s per "
           f"device (a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s)")
+    return _campaign_end(rows, summary, args)
+
+
+def _zone_campaign(base, args) -> int:
+    """A scenario with goal.moving_zone: N seeds of its closure advanced --shifts times in process
+    (rsb_experiments.moving_zone), from the deployed closure; the figures from the plant's true positions."""
+    from tqdm import tqdm
+
+    from rsb_experiments.moving_zone import TOLERANCE_M, run_moving_zone
+
+    from .experiments import configured_controller, configured_plant
+    if args.shifts < 1:
+        print(f"rsb campaign: error: --shifts must be >= 1, got {args.shifts}", file=sys.stderr)
+        return 1
+    rows = []
+    seeds = range(args.first_seed, args.first_seed + args.runs)
+    for seed in tqdm(seeds, desc="moving zones", unit="run"):
+        plant, errors = configured_plant(seed=seed)
+        r = run_moving_zone(base, seed, args.shifts, plant, errors, controller=configured_controller())
+        cycles = [s.cycle_s for s in r.shifts if s.phase == "done"]
+        rows.append({"seed": seed, "phase": r.phase, "reason": r.reason, "shifts_done": len(cycles),
+                     "zone_s": r.zone_s, "moved": r.moved, "moved_per_min": r.per_minute,
+                     "taper_out_s": r.taper_out_s, "taper_out_id": r.taper_out_id,
+                     "min_buffer_m": r.min_buffer_m, "min_cover_m": r.min_cover_m,
+                     "min_separation_m": r.min_separation_m, "collisions": r.contacts,
+                     "max_final_error_m": max(r.final_errors.values()), "cycle_s_max": max(cycles, default=math.nan),
+                     "sustainable_m_per_min": r.sustainable_m_per_min})
+    done = [r for r in rows if r["phase"] == "done"]
+    z = base.moving_zone
+    summary = {"runs": len(rows), "completed": len(done), "collisions": sum(r["collisions"] for r in rows),
+               "shifts": args.shifts, "zone_speed_m_per_min": z.speed * 60.0, "zone_length_m": z.length,
+               "moved_per_min": min(r["moved_per_min"] for r in rows),
+               "taper_out_s_max": max(r["taper_out_s"] for r in rows),
+               "min_buffer_m": min(r["min_buffer_m"] for r in rows), "min_cover_m": min(r["min_cover_m"] for r in rows),
+               "min_separation_m": min(r["min_separation_m"] for r in rows),
+               "max_final_error_m": max((r["max_final_error_m"] for r in done), default=math.nan),
+               "cycle_s_max": max(r["cycle_s_max"] for r in rows),
+               "sustainable_m_per_min": min(r["sustainable_m_per_min"] for r in rows)}
+    from rsb_lead.deployment import DeployConfig
+    period = DeployConfig().period
+    print(f"\n{summary['runs']} moving zones ({base.name}, {len(base.barrels)} devices, the activity area "
+          f"{z.length:g} m at {z.speed * 60:.2f} m/min, {args.shifts} shifts each, seeds {seeds[0]}..{seeds[-1]}):")
+    print(f"  completed:              {summary['completed']} / {summary['runs']}")
+    print(f"  devices moved:          {summary['moved_per_min']:.2f} per minute (each step across, each leapfrog)")
+    print(f"  taper out of place:     at most {summary['taper_out_s_max']:.2f} s (a device over "
+          f"{TOLERANCE_M * 100:.0f} cm from both its slots; goal: one command period, {period:g} s)")
+    print(f"  buffer, cover:          at least {summary['min_buffer_m']:.1f} m and {summary['min_cover_m']:.1f} m "
+          f"(taper's end to the activity area, the activity area to the tangent's front)")
+    print(f"  min separation:         {summary['min_separation_m']:.2f} m; contacts {summary['collisions']}")
+    print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (true, the last layout's slots)")
+    print(f"  a shift's cycle:        at most {summary['cycle_s_max']:.0f} s: the lead keeps up with a zone of up to "
+          f"{summary['sustainable_m_per_min']:.2f} m/min")
     return _campaign_end(rows, summary, args)
 
 

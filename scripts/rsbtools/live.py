@@ -6,7 +6,9 @@ or `--bag BAG --scenario S` (`rsb play BAG --live`: the bag's topics). It binds 
 some client watches it (as foxglove_bridge does), its readers are best effort and shallow (latched topics stay
 reliable and transient local, so a late viewer gets the plan and the scene), and the SDK keeps a bounded
 backlog per client (BACKLOG, the oldest dropped when a client falls behind; counted in /diagnostics,
-"live_view", 1 Hz). The laser's map pose goes out as a foxglove.FrameTransforms on /tf.
+"live_view", 1 Hz). The laser's map pose goes out as a foxglove.FrameTransforms on /tf: for a fixed laser map ->
+laser; for a lead that drives (the scenario's lead block) map -> lead/base_link from the lead vehicle's true pose
+(/sim/lead/ground_truth, the pose the simulator casts the scan from) and lead/base_link -> laser from its mount.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Vector3
 from foxglove.websocket import ServerListener
+from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -31,7 +34,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rsb_common import topics
 from rsb_common.geometry import quaternion_from_yaw
-from rsb_common.ros_adapter import StopSignals, qos_profile, spin_until_signalled
+from rsb_common.ros_adapter import StopSignals, pose_to_planar, qos_profile, spin_until_signalled
 from rsb_common.scenario import load_scenario
 
 from .bag import typestore
@@ -93,8 +96,26 @@ class _Interest(ServerListener):
             return {t for t, n in self.clients.items() if n > 0}
 
 
+def _transform(parent: str, child: str, pose) -> FrameTransform:
+    qx, qy, qz, qw = quaternion_from_yaw(pose[2])
+    return FrameTransform(parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=float(pose[0]), y=float(pose[1]), z=0.0),
+                          rotation=Quaternion(x=qx, y=qy, z=qz, w=qw))
+
+
+def lead_frames(vehicle_pose, mount) -> list:
+    """(parent, child, planar pose): map -> lead/base_link (the vehicle's pose), lead/base_link -> laser (its mount)."""
+    return [(topics.MAP_FRAME, topics.LEAD_FRAME, tuple(vehicle_pose)),
+            (topics.LEAD_FRAME, topics.LASER_FRAME, tuple(mount))]
+
+
+def _transforms(frames) -> FrameTransforms:
+    return FrameTransforms(transforms=[_transform(*f) for f in frames])
+
+
 class LiveView(Node):
-    def __init__(self, table: list[tuple[str, str, str]], laser_pose, port: int):
+    def __init__(self, table: list[tuple[str, str, str]], laser_pose, port: int, lead=None):
+        """lead: the scenario's LeadSpec (a laser that rides on the lead), or None (it stands at laser_pose)."""
         super().__init__(NODE_NAME, parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.backlog = _BacklogCounter()
         logging.getLogger("foxglove").addHandler(self.backlog)
@@ -110,11 +131,13 @@ class LiveView(Node):
                          for name, (type_name, _) in self.table.items()}
         self.subs = {}                 # topic -> raw subscription, only while a client is subscribed to it
         self.tf = FrameTransformsChannel("/tf")
-        qx, qy, qz, qw = quaternion_from_yaw(laser_pose[2])
-        self.laser_tf = FrameTransforms(transforms=[FrameTransform(
-            parent_frame_id=topics.MAP_FRAME, child_frame_id=topics.LASER_FRAME,
-            translation=Vector3(x=float(laser_pose[0]), y=float(laser_pose[1]), z=0.0),
-            rotation=Quaternion(x=qx, y=qy, z=qz, w=qw))])
+        if lead is None:
+            self.laser_tf = FrameTransforms(transforms=[_transform(topics.MAP_FRAME, topics.LASER_FRAME, laser_pose)])
+        else:                           # where the lead starts, until the simulator's first pose of it
+            self.mount = tuple(lead.laser_mount)
+            self.laser_tf = _transforms(lead_frames(lead.start_pose, self.mount))
+            self.lead_sub = self.create_subscription(Odometry, topics.SIM_LEAD_TRUTH, self._on_lead,
+                                                     reader_qos("reliable"))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos_profile("reliable"))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(TF_PERIOD, self._log_tf, clock=wall)
@@ -138,6 +161,10 @@ class LiveView(Node):
         """Hand the message to the SDK, which never blocks: it queues it per client and drops a slow one's oldest."""
         self.received[name] += 1
         self.channels[name].log(bytes(raw), log_time=self.get_clock().now().nanoseconds)
+
+    def _on_lead(self, msg: Odometry) -> None:
+        self.laser_tf = _transforms(lead_frames(pose_to_planar(msg.pose.pose), self.mount))
+        self._log_tf()
 
     def _log_tf(self) -> None:
         self.tf.log(self.laser_tf, log_time=self.get_clock().now().nanoseconds)
@@ -210,7 +237,7 @@ def main(argv=None) -> int:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     with StopSignals() as stop:
         try:
-            view = LiveView(table, scenario.laser.pose, args.port)
+            view = LiveView(table, scenario.laser.pose, args.port, scenario.lead)
         except RuntimeError as exc:          # the SDK's bind error (port in use)
             print(f"live view: cannot serve on 127.0.0.1:{args.port}: {exc}", file=sys.stderr, flush=True)
             rclpy.try_shutdown()

@@ -40,7 +40,7 @@ from .harness import Harness
 
 DROP_JITTER_M = 0.05                     # m, each axis, uniform: where a dropped barrel lands
 DROP_YAW_JITTER = math.radians(3.0)      # rad, uniform: how it is turned
-STEP_TIMEOUT_S = 120.0                   # s of sim time a station (drive and deployment) may take
+STEP_TIMEOUT_S = 120.0                   # s of sim time a station may take beyond its planned drive
 SERIAL_CONE_MACHINE_S = 10.0             # s per device (issue 13's yardstick)
 POSE_RATE_HZ = 10.0                      # the lead's pose source (sim_node's lead_pose_rate default)
 
@@ -157,8 +157,9 @@ class _World:
         while sd.phase not in (DONE, FAILED, STOPPED):
             if sd.k != k:
                 station_began, k = h.t, sd.k
-            if h.t - station_began > STEP_TIMEOUT_S:
-                sd.stop(h.t, f"station {sd.k + 1} not done within {STEP_TIMEOUT_S:g} s")
+            limit = STEP_TIMEOUT_S + (sd.step.drive_s if sd.step is not None else 0.0)
+            if h.t - station_began > limit:
+                sd.stop(h.t, f"station {sd.k + 1} not done within {limit:.0f} s (its drive and {STEP_TIMEOUT_S:g} s)")
                 break
             goal = sd.drive_goal
             if goal is not None and vehicle.arrived:
@@ -173,14 +174,34 @@ class _World:
                 _, _, est, _, used = sd.localized[-1]
                 tx, ty, _ = vehicle.true_pose
                 lead_errors.append((math.hypot(est[0] - tx, est[1] - ty), used))
-            h.run(h.control_period)
-            vehicle.step(h.control_period)
-            self.periods += 1
-            if self.periods % self.pose_every == 0:
+            if self.advance():
                 self.sd_pose(sd)
-            self.times.append(h.t)
-            self.truth.append(h.plant.pose[:, :2].copy())
         return tuple(lead_errors)
+
+    def advance(self) -> bool:
+        """One control period of the plant and the vehicle, recorded; whether the pose source has a new fix."""
+        h = self.h
+        h.run(h.control_period)
+        self.vehicle.step(h.control_period)
+        self.periods += 1
+        self.times.append(h.t)
+        self.truth.append(h.plant.pose[:, :2].copy())
+        return self.periods % self.pose_every == 0
+
+    def idle(self, until: float) -> None:
+        """Run on with no deployment (the barrels hold) until sim time `until`."""
+        while self.h.t < until - 1e-9:
+            self.advance()
+
+    def drive(self, x: float, timeout_s: float = 600.0) -> None:
+        """Drive the lead's base to vehicle x (steering on its own estimate, as for a station) and wait until it stops."""
+        self.vehicle.drive_to(x - self.source.drift[0])
+        began = self.h.t
+        self.advance()
+        while not self.vehicle.arrived:
+            if self.h.t - began > timeout_s:
+                raise RuntimeError(f"the lead did not reach x = {x:.1f} m within {timeout_s:g} s")
+            self.advance()
 
     def figures(self, goals: dict) -> dict:
         track = np.array(self.truth)

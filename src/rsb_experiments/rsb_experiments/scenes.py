@@ -216,18 +216,21 @@ HIGHWAY_LAYOUTS = {                   # MUTCD 6K.01 parts, full size (m); the 65
 
 
 def highway_scene(speed_mph: float, n: int, layout: dict | None = None, lanes: int = 2, seed: int = 7,
-                  resolution_deg: float = 0.25) -> dict:
+                  resolution_deg: float = 0.25, zone: dict | None = None, zone_shifts: int = 0) -> dict:
     """A full-size closure of the right lane (scale 1) for a lead that drives the shoulder: the merging taper with
     its tangent (or `layout`), each barrel dropped on the shoulder beside its target facing across the road, and a
     `lead` block whose laser looks across the road; every barrel's start and target lie within one station's view
-    (rsb_lead.stations, checked here), so none is handed over on its way out."""
+    (rsb_lead.stations, checked here), so none is handed over on its way out.
+
+    zone: goal.moving_zone ({speed m/s, length m}); the closure is then one lattice (the tangent at the taper's
+    interval) and the road and work area reach zone_shifts columns further downstream, for the shifts it runs."""
     from rsb_lead.stations import plan_stations
     if n < 2:
         raise ValueError(f"a closure needs at least 2 barrels, got {n}")
     layout_spec = None if layout is None else ClosureLayout(**layout)
     closure = LaneClosure(side="right", lane_width=HIGHWAY_LANE_WIDTH, speed_mph=float(speed_mph), start_x=0.0,
                           edge_y=EDGE_Y, lanes=lanes, scale=1.0, layout=layout_spec)
-    targets = np.asarray(formation.merging_taper(closure, n))
+    targets = np.asarray(formation.merging_taper(closure, n, uniform=zone is not None))
     curb_y = EDGE_Y - HIGHWAY_SHOULDER
     drop_y, lead_y = EDGE_Y - HIGHWAY_DROP_OFFSET, curb_y + HIGHWAY_LEAD_INSET
     starts = np.column_stack([targets[:, 0], np.full(n, drop_y), np.full(n, math.pi / 2)])
@@ -240,11 +243,15 @@ def highway_scene(speed_mph: float, n: int, layout: dict | None = None, lanes: i
     points = np.stack([targets, starts[:, :2]], axis=1)
     plan_stations(points, laser_y, laser_yaw, spec.start_x, x1 + HIGHWAY_UPSTREAM, usable_range_m=spec.usable_range)
     far_y = EDGE_Y + HIGHWAY_LANE_WIDTH
-    lo, hi = spec.start_x - 5.0, x1 + HIGHWAY_UPSTREAM + 5.0
+    ahead = 0.0 if zone is None else zone_shifts * float(np.diff(targets[:, 0]).mean())
+    lo, hi = spec.start_x - 5.0, x1 + ahead + HIGHWAY_UPSTREAM + 5.0
     work_area = [(lo, curb_y), (hi, curb_y), (hi, far_y + 0.3), (lo, far_y + 0.3)]
     features = [{"kind": "line", "points": [[round(lo, 3), curb_y], [round(hi, 3), curb_y]], "label": "curb"}]
-    doc = _doc(f"highway-{speed_mph:g}mph-{n}", seed, work_area, (0.0, 0.0, 0.0), resolution_deg, starts,
-               {"lane_closure": closure.to_dict()}, features)
+    goal = {"lane_closure": closure.to_dict()}
+    if zone is not None:
+        goal["moving_zone"] = {k: float(v) for k, v in zone.items()}
+    name = f"highway-{speed_mph:g}mph-{n}" + ("" if zone is None else "-moving-zone")
+    doc = _doc(name, seed, work_area, (0.0, 0.0, 0.0), resolution_deg, starts, goal, features)
     del doc["laser"]["pose"]
     doc["laser"]["max_range"] = 80.0                    # the LMS200's reach; the stations plan within usable_range
     doc["lead"] = {"start_x": round(spec.start_x, 4), "shoulder_y": round(spec.shoulder_y, 4),

@@ -92,6 +92,9 @@ class BarrelTrack:
     odom_stamp: float | None = None   # s, the barrel's stamp of that odometry (it crossed the radio since)
     odom_rates: tuple = (0.0, 0.0)    # (v m/s, omega rad/s): its twist then
     odom_history: OdometryBuffer = field(default_factory=lambda: OdometryBuffer(max_extrapolation_s=MAX_ODOM_LAG))
+    # the lead set the barrel down away from where its odometry knows (it carried it): its commands reset its pose
+    # until it acknowledges one, so that its discrepancy check does not fire on the lead's own doing
+    reposition: bool = False
 
     def odom_when(self, t: float) -> tuple | None:
         """The barrel's odometry (x, y, yaw) at time t: interpolated in its history, carried past its newest pose;
@@ -162,6 +165,8 @@ class Deployment:
     def on_acknowledged(self, barrel_id: int, now: float) -> None:
         """The barrel's status acknowledged a newer command than before (BarrelStatus.last_accepted_seq)."""
         self.acked[barrel_id] = now
+        if barrel_id in self.tracks:
+            self.tracks[barrel_id].reposition = False
 
     def on_refused(self, barrel_id: int, now: float, detail: str = "") -> None:
         """The barrel refused a command newer than any it accepted (BarrelStatus.last_rejected_seq)."""
@@ -243,6 +248,8 @@ class Deployment:
         out = step[self.phase](now) if self.phase in step else []
         for c in out:
             c.time_law = self.cfg.time_law
+            if not c.relative and c.barrel_id in self.tracks and self.tracks[c.barrel_id].reposition:
+                c.reset_pose = True
         return out
 
     def _enter(self, phase: str, now: float) -> None:
@@ -629,10 +636,12 @@ def take_odometry(tr: BarrelTrack, pose, stamp: float, rates) -> bool:
 DROP_YAW_SIGMA = math.radians(3.0)   # rad: the heading of a barrel as the lead's unloader sets it down
 
 
-def dropped_track(xy, yaw: float, odom=None, now: float = 0.0, yaw_sigma: float = DROP_YAW_SIGMA) -> BarrelTrack:
+def dropped_track(xy, yaw: float, odom=None, now: float = 0.0, yaw_sigma: float = DROP_YAW_SIGMA,
+                  carried: bool = False) -> BarrelTrack:
     """The track of a barrel the lead set down itself (issue 13): its identity and pose are known from the drop, so it
-    is not identified again; Deployment.start(now, tracks) plans from it. odom: the barrel's odometry then."""
-    tr = BarrelTrack(fix=(float(xy[0]), float(xy[1])), fix_time=now)
+    is not identified again; Deployment.start(now, tracks) plans from it. odom: the barrel's odometry then; carried:
+    the lead carried it there (a moving zone's leapfrog), so its first commands reset its pose."""
+    tr = BarrelTrack(fix=(float(xy[0]), float(xy[1])), fix_time=now, reposition=carried)
     if odom is not None:
         tr.odom, tr.odom_yaw, tr.odom_at_fix = tuple(odom), float(odom[2]), tuple(odom)
         tr.odom_history.add(now, odom)

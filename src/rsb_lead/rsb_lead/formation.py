@@ -87,12 +87,16 @@ def merging_taper(
     n_barrels: int,
     work_area: Sequence[Sequence[float]] | None = None,
     min_separation_m: float = 0.0,
+    uniform: bool = False,
 ) -> list[Point]:
-    """Targets (x m, y m) in the map frame, upstream first, for n_barrels forming the MUTCD merging taper of closure (thesis 6.3)."""
+    """Targets (x m, y m) in the map frame, upstream first, for n_barrels forming the MUTCD merging taper of closure (thesis 6.3).
+
+    uniform: the tangent continues at the taper's own interval (at most S ft), so that the whole formation is one
+    lattice along the road: a moving work zone advances it one interval at a time (rsb_lead.moving_zone)."""
     n = _barrel_count(n_barrels)
     min_separation_m = _non_negative(min_separation_m, "min_separation_m")
     scale = _scale(closure)
-    offsets, fractions = _layout(closure, n)
+    offsets, fractions = _layout(closure, n, uniform)
     points = _place(closure, scale, offsets, fractions)
     if work_area is not None:
         _check_inside(closure, scale, points, work_area)
@@ -110,6 +114,7 @@ def taper_for_scenario(scenario: Scenario, n_barrels: int | None = None) -> list
         len(scenario.barrels) if n_barrels is None else n_barrels,
         work_area=scenario.world.work_area,
         min_separation_m=scenario.robot.safety_distance,
+        uniform=scenario.moving_zone is not None,
     )
 
 
@@ -191,9 +196,13 @@ def _full_layout(closure: LaneClosure, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(offsets), np.concatenate(fractions)
 
 
-def _layout(closure: LaneClosure, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Full-size offsets along the road from start_x (m) and fractions across the lane (0 at edge_y, 1 at the far line)."""
+def _layout(closure: LaneClosure, n: int, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Full-size offsets along the road from start_x (m) and fractions across the lane (0 at edge_y, 1 at the far line);
+    uniform: the tangent at the taper's interval."""
     if closure.layout is not None:
+        if uniform:
+            raise ValueError("lane closure layout: a uniform lattice (a moving work zone) takes a merging taper and "
+                             "its tangent only, not a layout (shoulder taper, buffer, downstream taper)")
         return _full_layout(closure, n)
     length = taper_length_m(closure.lane_width, closure.speed_mph)
     spacing = device_spacing_m(closure.speed_mph)
@@ -201,6 +210,8 @@ def _layout(closure: LaneClosure, n: int) -> tuple[np.ndarray, np.ndarray]:
     if n == 1:
         return np.zeros(1), np.zeros(1)
     k = min(n, in_taper) - 1  # intervals over the taper
+    if uniform:
+        spacing = length / k
     fractions = np.concatenate([np.arange(k + 1) / k, np.ones(n - k - 1)])
     offsets = np.concatenate([length * np.arange(k + 1) / k, length + spacing * np.arange(1, n - k)])
     return offsets, fractions

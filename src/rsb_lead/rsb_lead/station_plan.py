@@ -158,19 +158,62 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
     ids = sorted(targets)
     points = np.array([[begin[i][:2], end[i]] for i in ids], dtype=float)      # (B, 2, 2)
     offset = lead.laser_pose_at(0.0)[0]              # laser x minus the vehicle's x
-    laser_y, laser_yaw = lead.laser_pose_at(lead.start_x)[1:]
     x_lo = lead.start_x + offset if not retrieve else float(points[..., 0].min()) - lead.usable_range
-    x_hi = float(points[..., 0].max()) + lead.usable_range
     # A deployment's barrel is dropped as the lead passes its drop spot: its station lies beyond the spot.
     passed = None if retrieve or lead.heading != 0.0 else \
         np.array([drops[i][0] for i in ids]) + offset + DROP_PASS_MARGIN
-    stations = plan_stations(points, laser_y, laser_yaw, min(x_lo, lead.start_x + offset), x_hi,
-                             usable_range_m=lead.usable_range, barrel_x_min=passed)
+    return _plan(scenario, begin, end, {}, drops, targets, retrieve, min(x_lo, lead.start_x + offset), passed,
+                 None if not retrieve else "first station", mode)
+
+
+def plan_moves(scenario: Scenario, current: dict, goals: dict, lead_x: float, dropped=()) -> StationedPlan:
+    """The stationed plan that moves some barrels of a standing closure (a moving work zone's shift,
+    rsb_lead.moving_zone): current id -> (x, y, yaw) of every barrel, goals id -> (x, y) of those that move; the
+    others stand (they occlude, and the movers are kept the safety distance from them). The lead drives its heading
+    from vehicle x lead_x. dropped: ids it has just set down on the shoulder (their station lies beyond the drop,
+    as in a deployment). The plan's starts are `current`, its targets every barrel's goal (the standing ones' where
+    they stand)."""
+    lead = scenario.lead
+    if lead is None:
+        raise ValueError(f"{scenario.source}: the scenario has no lead block (a fixed laser plans with plan_scenario)")
+    unknown = sorted(set(goals) - set(current))
+    if unknown or not goals:
+        raise ValueError(f"plan_moves: {'no barrel moves' if not goals else f'barrels {unknown} have no current pose'}")
+    begin = {i: tuple(current[i]) for i in goals}
+    end = {i: tuple(map(float, goals[i])) for i in goals}
+    standing = {i: tuple(p) for i, p in current.items() if i not in goals}
+    ids = sorted(goals)
+    offset = lead.laser_pose_at(0.0)[0]
+    xs = [p[0] for i in ids for p in (begin[i], end[i])]
+    passed = None
+    if dropped:
+        passed = np.array([begin[i][0] + offset + DROP_PASS_MARGIN if i in set(dropped) else -math.inf for i in ids])
+    targets = {**{i: tuple(map(float, p[:2])) for i, p in standing.items()}, **end}
+    return _plan(scenario, begin, end, standing, dict(current), targets, False, min(xs) - lead.usable_range, passed,
+                 float(lead_x), "stop")
+
+
+def _plan(scenario, begin: dict, end: dict, standing: dict, starts: dict, targets: dict, retrieve: bool,
+          x_lo: float, passed, x_now, mode: str) -> StationedPlan:
+    """The stations and steps moving `begin` to `end` with `standing` barrels in place; x_now: the lead's vehicle x
+    at the start, None: the deployment's start, "first station": it stands at its first station (a retrieval)."""
+    lead = scenario.lead
+    ids = sorted(end)
+    points = np.array([[begin[i][:2], end[i]] for i in ids], dtype=float)      # (B, 2, 2)
+    offset = lead.laser_pose_at(0.0)[0]              # laser x minus the vehicle's x
+    laser_y, laser_yaw = lead.laser_pose_at(lead.start_x)[1:]
+    x_hi = float(points[..., 0].max()) + lead.usable_range
+    stations = plan_stations(points, laser_y, laser_yaw, x_lo, x_hi, usable_range_m=lead.usable_range,
+                             barrel_x_min=passed)
     direction = 1 if lead.heading == 0.0 else -1
     order = stations.retrieval_order(direction) if retrieve else stations.dwell_order(direction)
     steps, problems, moves = [], [], []
-    clock, x_now = 0.0, lead.start_x if not retrieve else float(stations.xs[order[0]]) - offset
-    placed = dict(begin)                            # where every barrel stands between the steps
+    clock = 0.0
+    if x_now is None:
+        x_now = lead.start_x
+    elif x_now == "first station":
+        x_now = float(stations.xs[order[0]]) - offset
+    placed = {**standing, **begin}                  # where every barrel stands between the steps
     min_sep, min_beams = math.inf, None
     for s in order:
         mine = tuple(ids[int(b)] for b in stations.barrels[s])
@@ -200,9 +243,11 @@ def plan_with_stations(scenario: Scenario, starts: dict | None = None, retrieve:
     if mode == "drive":
         steps, track = _drive_through(steps, stations, ids, lead, offset)
         moves = []
-    plan = StationedPlan(stations, tuple(steps), targets, drops, retrieve, {}, tuple(moves), track)
+    plan = StationedPlan(stations, tuple(steps), targets, starts, retrieve, {}, tuple(moves), track)
     samples, laser = timeline(plan, lead)
-    whole = validate_samples(samples, config_for(scenario), scenario.world.work_area, scenario.world.features,
+    fixed = tuple(WorldFeature(kind="circle", center=tuple(map(float, p[:2])), radius=scenario.robot.radius,
+                               label=f"barrel {i}") for i, p in sorted(standing.items()))
+    whole = validate_samples(samples, config_for(scenario), scenario.world.work_area, scenario.world.features + fixed,
                              TIMELINE_DT, laser_poses=laser)
     problems += [f"the whole plan: {p}" for p in whole["problems"]]
     if whole["min_separation_m"] is not None:          # the whole motion: every pair, whatever the steps' overlap
