@@ -1,19 +1,24 @@
 """The full-size 45 mph closure (20 devices, 10 stations) through the real graph with a lead that drives the shoulder
-(issue 13): `rsb run --fleet` (sim with the lead vehicle and the laser riding on it, lead, recorder, one barrel_fleet
-process) completes; from the bag (`rsb analyze`): every device placed within 10 cm of its target (true position), no
-contact, no work-area exit, the safety distance kept, the lead's own pose within 3 cm of the truth where it localized
-itself at each station, and its base never refused a goal."""
+(issue 13): `rsb run --fleet --stay` (sim with the lead vehicle and the laser riding on it, lead, recorder, one
+barrel_fleet process) completes the deployment; the operator then retrieves the closure (`rsb lead retrieve`: the
+stations in reverse, each barrel back to its drop spot from the deployment's tracks). From the bag (`rsb analyze`):
+every device placed within 10 cm of its target (true position) and brought back within 10 cm of its drop spot, no
+contact, no work-area exit, the safety distance kept over the whole run, the lead's own pose within 3 cm of the
+truth where it localized itself at each station, and its base never refused a goal."""
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
 
 import pytest
 
 from rsb_common import topics
 from rsb_common.scenario import load_scenario
 
-from conftest import REPO, rsb
-from runhelpers import bag_messages
+from conftest import REPO, RSB, rsb
+from runhelpers import bag_messages, wait_for_json
 
 SCENARIO = REPO / "scenarios" / "highway_45mph.yaml"
 MAX_TRUE_FINAL_ERROR_M = 0.10      # issue 13's goal
@@ -22,21 +27,39 @@ MAX_LEAD_POSE_ERROR_M = 0.03       # the RTK GNSS/INS averaged over the settle (
 pytestmark = pytest.mark.graph
 
 
-def test_a_full_size_closure_from_a_lead_that_drives_the_shoulder(tmp_path):
+def test_a_full_size_closure_from_a_lead_that_drives_the_shoulder_then_retrieved(tmp_path):
     sc = load_scenario(SCENARIO)
     bag = tmp_path / "bag"
-    run = rsb("run", SCENARIO, "--bag", bag, "--fleet", "--quiet", timeout=1500)
-    assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-3000:])
-    assert "deployment completed" in run.stdout
-    out = tmp_path / "analysis.json"
-    ana = rsb("analyze", bag, "--json", out, check=True)
+    proc = subprocess.Popen([sys.executable, str(RSB), "run", str(SCENARIO), "--bag", str(bag), "--fleet", "--stay",
+                             "--duration", "1400", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=REPO)
+    info = wait_for_json(tmp_path / "bag.logs" / "run.json", proc)
+    assert info, proc.communicate()
+    for line in proc.stdout:         # the supervisor has seen the deployment end
+        if "deployment " in line and " at " in line:
+            break
+    else:
+        raise AssertionError(proc.communicate())
+    if "deployment done" not in line:
+        proc.send_signal(signal.SIGINT)
+        raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
+    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=900)    # the Deploy action, to its end
+    proc.send_signal(signal.SIGINT)  # the retrieval has ended; the operator ends the run (nothing else to wait for)
+    out, err = proc.communicate(timeout=120)
+    assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr[-3000:])
+    assert proc.returncode == 130 and "interrupted by SIGINT" in err, err[-3000:]
+    path = tmp_path / "analysis.json"
+    ana = rsb("analyze", bag, "--json", path, check=True)
     print(ana.stdout)
-    f = json.loads(out.read_text())
+    f = json.loads(path.read_text())
     assert f["phase"] == "done" and f["stations"] == 10 and f["placed"] == len(sc.barrels) == 20, f
     assert f["max_final_error_m"] <= MAX_TRUE_FINAL_ERROR_M, f["final_error_m"]
-    assert f["collisions"] == 0 and f["work_area_violations"] == 0, f
+    back = f["retrieval"]
+    assert back["phase"] == "done" and back["stations"] == 5, back
+    assert back["max_final_error_m"] <= MAX_TRUE_FINAL_ERROR_M, back["final_error_m"]
+    assert f["collisions"] == 0 and f["work_area_violations"] == 0, f           # the whole run
     assert f["min_separation_m"] >= sc.robot.safety_distance, f
-    assert len(f["lead_pose_error_m"]) == 10 and f["max_lead_pose_error_m"] <= MAX_LEAD_POSE_ERROR_M, f
+    assert len(f["lead_pose_error_m"]) == 15 and f["max_lead_pose_error_m"] <= MAX_LEAD_POSE_ERROR_M, f
     # the lead drove: its true pose went from its start past the last station, and the sim's base took every goal
     lead_x = [m.pose.pose.position.x for _, _, m in bag_messages(bag, topics.SIM_LEAD_TRUTH)]
     assert lead_x[0] == pytest.approx(sc.lead.start_x) and max(lead_x) > 250.0, (lead_x[0], max(lead_x))

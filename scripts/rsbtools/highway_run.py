@@ -58,9 +58,11 @@ def read_highway(bag: Path) -> dict:
 
 
 def highway_figures(bag: Path, scenario) -> dict:
-    """The demo's figures from the bag (module docstring); ValueError if the bag lacks what they need."""
-    from rsb_common.geometry import distance_to_polyline
-    from rsb_lead.field_metrics import field_figures
+    """The demo's figures from the bag (module docstring); ValueError if the bag lacks what they need. A run that
+    also retrieved the closure (`rsb lead retrieve` after the deployment) gets its figures under "retrieval": the
+    time from its start to its done state, its stations, and every device's true final error to its drop spot;
+    the separation, contacts and exits are then the whole run's."""
+    from rsb_lead.field_metrics import field_figures, plan_deviation
 
     run = read_highway(bag)
     if not run["truth"]:
@@ -69,20 +71,22 @@ def highway_figures(bag: Path, scenario) -> dict:
         raise ValueError(f"{bag}: the lead published no plan (/lead/plan): no station got that far")
     ids = scenario.barrel_ids()
     times, truth = np.array(run["times"]), np.array(run["truth"])          # (T,), (T, N, 2) ascending ids
-    xy = {i: truth[:, k] for k, i in enumerate(ids)}
-    targets, deviation = {}, {}
-    for p in run["plans"]:
-        targets.update(p["targets"])
-        during = (times >= p["t0"]) & (times <= p["t0"] + p["makespan_s"])
-        for i in p["ids"]:
-            pts = xy[i][during]
-            if len(pts):
-                deviation[i] = max(deviation.get(i, 0.0), float(distance_to_polyline(pts, p["trajectory"][i][:, 1:3]).max()))
-    figs = field_figures(times, xy, {}, targets, (math.inf, math.inf), scenario.world.work_area, scenario.robot.radius)
     states = run["states"]
     final = states[-1] if states else {"phase": "unknown", "reason": "no /lead/state"}
     started = next((s["time"] for s in states if s["phase"] != "idle"), math.nan)
     done = next((s["time"] for s in states if s["phase"] == "done"), math.nan)
+    deployed = [p for p in run["plans"] if not p["t0"] > done]             # all of them if it never got done
+    upto = times <= done if not math.isnan(done) else np.ones(len(times), bool)
+    xy = {i: truth[upto, k] for k, i in enumerate(ids)}
+    targets, deviation = {}, {}
+    for p in deployed:              # each station's barrels against that station's plan, while it executes
+        targets.update(p["targets"])
+        mine = plan_deviation(times[upto], {i: xy[i] for i in p["ids"]},
+                              {i: p["trajectory"][i][:, 1:3] for i in p["ids"]}, (p["t0"], p["t0"] + p["makespan_s"]))
+        for i, d in mine.items():
+            deviation[i] = max(deviation.get(i, 0.0), d)
+    figs = field_figures(times[upto], xy, {}, targets, (math.inf, math.inf), scenario.world.work_area,
+                         scenario.robot.radius)
     lead = np.array(run["lead"]).reshape(-1, 4)
     lead_errors = []
     for t, x, y, _ in run["localized"]:
@@ -91,14 +95,28 @@ def highway_figures(bag: Path, scenario) -> dict:
             lead_errors.append(math.hypot(x - lead[k, 1], y - lead[k, 2]))
     n = len(ids)
     placed = [figs["final_error_m"][i] for i in ids if i in figs["final_error_m"]]
-    return {"phase": final["phase"], "reason": final.get("reason", ""), "devices": n, "stations": len(run["plans"]),
-            "deployment_s": done - started, "per_device_s": (done - started) / n,
-            "serial_cone_machine_s": SERIAL_CONE_MACHINE_S * n, "placed": len(placed),
-            "max_final_error_m": max(placed, default=math.nan), "final_error_m": figs["final_error_m"],
-            "max_deviation_m": max(deviation.values(), default=math.nan),
-            "min_separation_m": figs["min_separation_m"], "collisions": figs["collisions"],
-            "work_area_violations": figs["work_area_violations"],
-            "lead_pose_error_m": lead_errors, "max_lead_pose_error_m": max(lead_errors, default=math.nan)}
+    phase = final["phase"] if len(deployed) == len(run["plans"]) else "done"
+    out = {"phase": phase, "reason": final.get("reason", "") if phase != "done" else "", "devices": n,
+           "stations": len(deployed), "deployment_s": done - started, "per_device_s": (done - started) / n,
+           "serial_cone_machine_s": SERIAL_CONE_MACHINE_S * n, "placed": len(placed),
+           "max_final_error_m": max(placed, default=math.nan), "final_error_m": figs["final_error_m"],
+           "max_deviation_m": max(deviation.values(), default=math.nan),
+           "min_separation_m": figs["min_separation_m"], "collisions": figs["collisions"],
+           "work_area_violations": figs["work_area_violations"],
+           "lead_pose_error_m": lead_errors, "max_lead_pose_error_m": max(lead_errors, default=math.nan)}
+    back = [p for p in run["plans"] if p["t0"] > done]
+    if back:
+        began = next((s["time"] for s in states if s["time"] > done and s["phase"] not in ("done", "idle")), done)
+        ended = next((s["time"] for s in states if s["time"] > began and s["phase"] == "done"), math.nan)
+        drops = {b.id: tuple(b.pose[:2]) for b in scenario.barrels}
+        whole = field_figures(times, {i: truth[:, k] for k, i in enumerate(ids)}, {}, drops, (math.inf, math.inf),
+                              scenario.world.work_area, scenario.robot.radius)
+        out["retrieval"] = {"phase": final["phase"], "reason": final.get("reason", ""), "stations": len(back),
+                            "time_s": ended - began, "final_error_m": whole["final_error_m"],
+                            "max_final_error_m": whole["max_final_error_m"]}
+        out.update(min_separation_m=whole["min_separation_m"], collisions=whole["collisions"],
+                   work_area_violations=whole["work_area_violations"])
+    return out
 
 
 def format_highway(f: dict) -> str:
@@ -112,6 +130,13 @@ def format_highway(f: dict) -> str:
             ("contacts / work-area exits", f"{f['collisions']} / {f['work_area_violations']}"),
             ("the lead's own pose error", f"at most {f['max_lead_pose_error_m'] * 100:.1f} cm over "
                                           f"{len(f['lead_pose_error_m'])} stations")]
+    r = f.get("retrieval")
+    if r:
+        rows[6:6] = [("retrieval", f"{r['phase']}" + (f" ({r['reason']})" if r["reason"] else "")
+                      + f", {r['time_s']:.1f} s from {r['stations']} stations"),
+                     ("max final error to the drop spots", f"{r['max_final_error_m'] * 100:.1f} cm (true)")]
+        rows[8] = ("min separation (whole run)", rows[8][1])
+        rows[9] = ("contacts / work-area exits (whole run)", rows[9][1])
     return "\n".join(f"  {name:<34}{value}" for name, value in rows)
 
 
@@ -149,6 +174,9 @@ def main_analyze_highway(args, scenario) -> int:
 def _jsonable(figs: dict) -> dict:
     out = dict(figs)
     out["final_error_m"] = {str(k): v for k, v in figs["final_error_m"].items()}
+    if "retrieval" in figs:
+        out["retrieval"] = dict(figs["retrieval"], final_error_m={str(k): v for k, v in
+                                                                  figs["retrieval"]["final_error_m"].items()})
     return out
 
 

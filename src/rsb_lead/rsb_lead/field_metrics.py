@@ -17,17 +17,24 @@ from rsb_common.geometry import distance_to_polyline, points_in_polygon
 THESIS = {"max_deviation_m": 0.23, "max_final_error_m": 0.11}
 
 
+def plan_deviation(times, true_xy: dict, paths: dict, t_exec: tuple) -> dict:
+    """id -> the largest distance (m) of its true position from its planned path while the plan executes (thesis
+    6.3): times (T,), true_xy {id: (T, 2)}, paths {id: (m, 2)}, t_exec (start, end); 0 for a barrel without a path."""
+    times = np.asarray(times, float)
+    during = (times >= t_exec[0]) & (times <= t_exec[1])
+    out = {}
+    for i in sorted(true_xy):
+        pts = np.asarray(true_xy[i])[during]
+        out[i] = float(distance_to_polyline(pts, paths[i]).max()) if len(pts) and i in paths else 0.0
+    return out
+
+
 def field_figures(times, true_xy: dict, paths: dict, targets: dict, t_exec: tuple, work_area, radius: float,
                   completion_time_s=None, lower_bound_s=None) -> dict:
     """times (T,), true_xy {id: (T, 2)}, paths {id: (m, 2) planned path points}, targets {id: (x, y)},
     t_exec (start, end) of the plan's execution."""
     ids = sorted(true_xy)
-    times = np.asarray(times, float)
-    during = (times >= t_exec[0]) & (times <= t_exec[1])
-    deviation = {}
-    for i in ids:
-        pts = np.asarray(true_xy[i])[during]
-        deviation[i] = float(distance_to_polyline(pts, paths[i]).max()) if len(pts) and i in paths else 0.0
+    deviation = plan_deviation(times, true_xy, paths, t_exec)
     final = {i: float(math.hypot(*(np.asarray(true_xy[i])[-1] - targets[i]))) for i in ids if i in targets}
     xy = np.stack([np.asarray(true_xy[i]) for i in ids], axis=1)            # (T, N, 2)
     min_sep, collisions = math.inf, 0

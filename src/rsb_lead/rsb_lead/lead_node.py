@@ -80,6 +80,17 @@ NOT_A_REFUSAL = (BarrelStatus.REJECT_INTEGRITY, BarrelStatus.REJECT_AUTHENTICATI
                  BarrelStatus.REJECT_STALE_SEQ, BarrelStatus.REJECT_DUPLICATE_SEQ)
 
 
+
+def stationed_goal(scenario, retrieve: bool) -> tuple:
+    """(the stationed plan, "") of the scenario's goal, or of its retrieval, or (None, why not): in the worker."""
+    try:
+        plan = plan_with_stations(scenario, None, retrieve)
+    except ValueError as exc:
+        return None, str(exc)
+    if not plan.report["ok"]:
+        return None, "the stationed plan is invalid: " + "; ".join(plan.report["problems"])
+    return plan, ""
+
 class LeadNode(Node):
     def __init__(self):
         super().__init__("lead_node")
@@ -296,7 +307,7 @@ class LeadNode(Node):
             d = self.deployment
             if retrieval and not (isinstance(d, StationedDeployment) and d.phase == DONE and not d.stationed.retrieve):
                 return "a retrieval from the shoulder starts from a completed deployment (the lead's tracks of it)"
-            self._starting = (self.pool.submit(plan_with_stations, self.scenario, None, retrieval), None, what)
+            self._starting = (self.pool.submit(stationed_goal, self.scenario, retrieval), None, what)
             return ""
         self._starting = (self.pool.submit(goal_problem, self.scenario, self.planner_cfg, self.ids, targets),
                           targets, what)
@@ -320,15 +331,16 @@ class LeadNode(Node):
                 self.get_logger().info(f"{what}: waiting for the radio links of barrels {down}")
             return
         self._starting, self._link_wait_since = None, None
+        stationed = None                   # a lead that drives: the worker's (plan, problem); else its problem
         try:
-            problem = fut.result()
+            if self.moving:
+                stationed, problem = fut.result()
+            else:
+                problem = fut.result()
         except Exception as exc:  # noqa: BLE001 - a check that crashed is a goal that cannot be planned
             problem = f"the goal check failed: {type(exc).__name__}: {exc}"
         old = self.deployment
         if self.moving:
-            stationed, problem = (problem, "") if not isinstance(problem, str) else (None, problem)
-            if stationed is not None and not stationed.report["ok"]:
-                problem = "the stationed plan is invalid: " + "; ".join(stationed.report["problems"])
             if stationed is None or problem:
                 self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None),
                                              self.scenario.world.work_area)
