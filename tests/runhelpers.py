@@ -26,6 +26,32 @@ def wait_for_json(path: Path, proc, timeout=120.0):
     return json.loads(path.read_text())
 
 
+def deploy_then_retrieve(bag: Path, scenario: Path, *extra, duration: float, retrieve_timeout: float = 300.0):
+    """`rsb run --stay` of the scenario; once the supervisor has seen the deployment end done, `rsb lead retrieve` on
+    the running graph (the Deploy action, to its end), then the operator ends the run with SIGINT.
+    Returns (the retrieve call, the run's stdout, stderr, exit status); AssertionError if the deployment failed."""
+    import signal
+
+    from conftest import rsb
+    proc = subprocess.Popen([sys.executable, str(RSB), "run", str(scenario), "--bag", str(bag), "--duration",
+                             str(duration), "--stay", "--quiet", *map(str, extra)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=REPO)
+    info = wait_for_json(bag.parent / f"{bag.name}.logs" / "run.json", proc)
+    assert info, proc.communicate()
+    for line in proc.stdout:         # the supervisor has seen the deployment end
+        if "deployment " in line and " at " in line:
+            break
+    else:
+        raise AssertionError(proc.communicate())
+    if "deployment done" not in line:
+        proc.send_signal(signal.SIGINT)
+        raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
+    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=retrieve_timeout)
+    proc.send_signal(signal.SIGINT)  # the retrieval has ended; the operator ends the run (nothing else to wait for)
+    out, err = proc.communicate(timeout=120)
+    return call, out, err, proc.returncode
+
+
 def wait_for_sim_time(domain_id: int, t: float, timeout=60.0) -> float | None:
     """Join a run's domain and wait until its /clock reaches t s of sim time; returns the time heard (None: timeout).
     The caller must have the loopback DDS environment (the ros_domain fixture)."""

@@ -48,34 +48,15 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
     """Deploy three barrels, then `rsb lead retrieve` on the running graph: the lead plans from the barrels it
     already knows (no second identification) and brings them back to their start poses."""
     import math
-    import signal
-    import subprocess
-    import sys
 
     from rsb_common import topics
 
-    from conftest import RSB
-    from runhelpers import bag_messages, wait_for_json
+    from runhelpers import bag_messages, deploy_then_retrieve
 
     bag = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, str(RSB), "run", str(SCENARIO), "--bag", str(bag), "--barrels", "3",
-                             "--duration", "300", "--stay", "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO)
-    info = wait_for_json(tmp_path / "bag.logs" / "run.json", proc)
-    assert info, proc.communicate()
-    for line in proc.stdout:         # the supervisor has seen the deployment end
-        if "deployment " in line and " at " in line:
-            break
-    else:
-        raise AssertionError(proc.communicate())
-    if "deployment done" not in line:
-        proc.send_signal(signal.SIGINT)
-        raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
-    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=300)    # the Deploy action, to its end
+    call, out, err, rc = deploy_then_retrieve(bag, SCENARIO, "--barrels", 3, duration=300)
     assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr)
-    proc.send_signal(signal.SIGINT)  # the retrieval has ended; the operator ends the run (nothing else to wait for)
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130 and "interrupted by SIGINT" in err, err[-3000:]
+    assert rc == 130 and "interrupted by SIGINT" in err, err[-3000:]
     from rsb_lead.lead_interfaces import phase_name
     states = [phase_name(m.phase) for _, _, m in bag_messages(bag, topics.LEAD_STATE)]
     phases = [p for k, p in enumerate(states) if k == 0 or p != states[k - 1]]      # the transitions

@@ -8,17 +8,14 @@ truth where it localized itself at each station, and its base never refused a go
 from __future__ import annotations
 
 import json
-import signal
-import subprocess
-import sys
 
 import pytest
 
 from rsb_common import topics
 from rsb_common.scenario import load_scenario
 
-from conftest import REPO, RSB, rsb
-from runhelpers import bag_messages, wait_for_json
+from conftest import REPO, rsb
+from runhelpers import bag_messages, deploy_then_retrieve
 
 SCENARIO = REPO / "scenarios" / "highway_45mph.yaml"
 MAX_TRUE_FINAL_ERROR_M = 0.10      # issue 13's goal
@@ -30,24 +27,9 @@ pytestmark = pytest.mark.graph
 def test_a_full_size_closure_from_a_lead_that_drives_the_shoulder_then_retrieved(tmp_path):
     sc = load_scenario(SCENARIO)
     bag = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, str(RSB), "run", str(SCENARIO), "--bag", str(bag), "--fleet", "--stay",
-                             "--duration", "1400", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=REPO)
-    info = wait_for_json(tmp_path / "bag.logs" / "run.json", proc)
-    assert info, proc.communicate()
-    for line in proc.stdout:         # the supervisor has seen the deployment end
-        if "deployment " in line and " at " in line:
-            break
-    else:
-        raise AssertionError(proc.communicate())
-    if "deployment done" not in line:
-        proc.send_signal(signal.SIGINT)
-        raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
-    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=900)    # the Deploy action, to its end
-    proc.send_signal(signal.SIGINT)  # the retrieval has ended; the operator ends the run (nothing else to wait for)
-    out, err = proc.communicate(timeout=120)
+    call, out, err, rc = deploy_then_retrieve(bag, SCENARIO, "--fleet", duration=1400, retrieve_timeout=900)
     assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr[-3000:])
-    assert proc.returncode == 130 and "interrupted by SIGINT" in err, err[-3000:]
+    assert rc == 130 and "interrupted by SIGINT" in err, err[-3000:]
     path = tmp_path / "analysis.json"
     ana = rsb("analyze", bag, "--json", path, check=True)
     print(ana.stdout)

@@ -137,7 +137,7 @@ def format_highway(f: dict) -> str:
                      ("max final error to the drop spots", f"{r['max_final_error_m'] * 100:.1f} cm (true)")]
         rows[8] = ("min separation (whole run)", rows[8][1])
         rows[9] = ("contacts / work-area exits (whole run)", rows[9][1])
-    return "\n".join(f"  {name:<34}{value}" for name, value in rows)
+    return "\n".join(f"  {name:<40}{value}" for name, value in rows)
 
 
 def moving_lead_scenario(bag: Path, scenario_path: Path | None):
