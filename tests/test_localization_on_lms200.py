@@ -621,3 +621,26 @@ def test_heading_reanchor_follows_odometry_without_a_chord():
     assert est.update((0.3, 0.05), 0.2 + math.pi / 2) == pytest.approx(math.pi / 2)    # below min_travel: held
     h = est.update((0.3, 0.3), 0.2 + math.pi / 2)                     # the next chord starts at the re-anchor
     assert h == pytest.approx(math.pi / 2, abs=1e-9)
+
+
+def test_a_reversing_chord_is_told_by_the_odometry_not_the_callers_flag():
+    """A barrel driving backwards whose chords the caller flags as forward (a correction, or the end of a planned
+    motion fused after the execution): with the odometry's position the estimator sees the reverse, and the heading
+    holds; without it, the same chords turn it half around (the moving zone's failure of 2026-12-24)."""
+    rng = np.random.default_rng(14)
+    run = moving_barrel(rng, reverse=True)
+    x0, y0 = 5.0, 2.0
+    c, s = math.cos(1.3), math.sin(1.3)          # the odometry frame is turned by its yaw offset (1.3 rad)
+    told, untold = HeadingEstimator(), HeadingEstimator()
+    errors, wrong = [], []
+    for k, (fix, odom_yaw, true_yaw) in enumerate(run):
+        # the odometry's own position: the fixes' displacement (laser noise included), turned into its frame
+        dx, dy = fix[0] - x0, fix[1] - y0
+        odom_xy = (c * dx - s * dy, s * dx + c * dy)
+        h = told.update(fix, odom_yaw, reverse=False, odom_xy=odom_xy)
+        g = untold.update(fix, odom_yaw, reverse=False)
+        if k >= 10:
+            errors.append(abs(math.remainder(h - true_yaw, 2 * math.pi)))
+            wrong.append(abs(math.remainder(g - true_yaw, 2 * math.pi)))
+    assert max(errors) < math.radians(5.0), math.degrees(max(errors))     # it holds (the fixes' noise twice)
+    assert min(wrong[-20:]) > math.radians(90.0)

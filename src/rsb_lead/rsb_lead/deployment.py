@@ -207,7 +207,10 @@ class Deployment:
             tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom_when(now)
             yaw = tr.odom_at_fix[2] if tr.odom_at_fix is not None else None
             if self.phase in (EXECUTE, CORRECT):        # identification sets the heading from its own nudges
-                tr.heading.update((d.x, d.y), yaw, reverse=self._reversing(i, now))
+                # forward or reverse: the barrel's odometry says (a correction, or the end of a planned motion
+                # fused after the execution, may be driven backwards); the plan's direction without odometry
+                tr.heading.update((d.x, d.y), yaw, reverse=self._reversing(i, now),
+                                  odom_xy=tr.odom_at_fix[:2] if tr.odom_at_fix is not None else None)
             elif tr.heading.heading is not None:       # follow the odometry's rotation only, restart the chord
                 tr.heading.reanchor((d.x, d.y), yaw)
         if self.phase == EXECUTE:

@@ -19,7 +19,9 @@ class HeadingEstimator:
       travelled);
     - once the fix has moved min_travel_m from the last anchor, the chord gives a measurement
       z = atan2(dy, dx) + (odometry rotation since the anchor) / 2 (on a constant-curvature arc the
-      chord points half-way between the start and end headings), plus pi when driving in reverse.
+      chord points half-way between the start and end headings), plus pi when driving in reverse. Whether
+      it drove in reverse comes from the odometry when its position is given (its displacement between the
+      chord's ends against its mean yaw: the wheels know), else from the caller's flag.
       Its variance is 2 fix_sigma_m^2 / s^2 for a chord of length s. psi moves toward z by the weight
       w = P / (P + 2 fix_sigma_m^2 / s^2): a complementary blend weighted by travel (long chords and
       uncertain odometry trust the laser). The chord's end becomes the next anchor.
@@ -34,6 +36,7 @@ class HeadingEstimator:
     variance: float = math.inf
     _anchor: tuple | None = field(default=None, repr=False)        # (x, y, odom yaw at the anchor)
     _last: tuple | None = field(default=None, repr=False)          # (x, y, odom yaw) of the last update
+    _anchor_odom: tuple | None = field(default=None, repr=False)   # odometry (x, y) at the anchor
 
     def carried(self, odom_yaw: float | None) -> float | None:
         """The heading at another instant, whose odometry yaw is odom_yaw: psi turned by the odometry's rotation since
@@ -52,10 +55,12 @@ class HeadingEstimator:
         if self._last is not None and self.heading is not None and yaw is not None and self._last[2] is not None:
             self.heading = float(wrap_angle(self.heading + wrap_angle(yaw - self._last[2])))
         self._last = self._anchor = (x, y, yaw)
+        self._anchor_odom = None
         return self.heading
 
-    def update(self, fix_xy, odom_yaw: float | None = None, reverse: bool = False) -> float | None:
-        """One laser fix (x, y) with the odometry yaw of the same instant; reverse when the barrel drives backwards."""
+    def update(self, fix_xy, odom_yaw: float | None = None, reverse: bool = False, odom_xy=None) -> float | None:
+        """One laser fix (x, y) with the odometry yaw of the same instant; odom_xy: the odometry's position then, which
+        tells whether the chord was driven in reverse; without it, `reverse` (the barrel drives backwards)."""
         x, y = (float(v) for v in fix_xy)
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"fix must be finite, got {fix_xy!r}")
@@ -66,13 +71,18 @@ class HeadingEstimator:
                 self.heading = float(wrap_angle(self.heading + wrap_angle(yaw - lyaw)))
                 self.variance += self.odom_drift_rad2_per_m * math.hypot(x - lx, y - ly)
         self._last = (x, y, yaw)
+        odom = None if odom_xy is None else (float(odom_xy[0]), float(odom_xy[1]))
         if self._anchor is None:
-            self._anchor = (x, y, yaw)
+            self._anchor, self._anchor_odom = (x, y, yaw), odom
             return self.heading
         ax, ay, ayaw = self._anchor
         s = math.hypot(x - ax, y - ay)
         if s < self.min_travel_m:
             return self.heading
+        if odom is not None and self._anchor_odom is not None and yaw is not None and ayaw is not None:
+            mid = ayaw + 0.5 * float(wrap_angle(yaw - ayaw))
+            dx, dy = odom[0] - self._anchor_odom[0], odom[1] - self._anchor_odom[1]
+            reverse = dx * math.cos(mid) + dy * math.sin(mid) < 0.0
         z = math.atan2(y - ay, x - ax) + (math.pi if reverse else 0.0)
         if yaw is not None and ayaw is not None:
             z += 0.5 * float(wrap_angle(yaw - ayaw))
@@ -83,5 +93,5 @@ class HeadingEstimator:
             w = self.variance / (self.variance + r) if math.isfinite(self.variance) else 1.0
             self.heading = float(wrap_angle(self.heading + w * float(wrap_angle(z - self.heading))))
             self.variance = (1.0 - w) * self.variance if math.isfinite(self.variance) else r
-        self._anchor = (x, y, yaw)
+        self._anchor, self._anchor_odom = (x, y, yaw), odom
         return self.heading
