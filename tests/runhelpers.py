@@ -26,10 +26,11 @@ def wait_for_json(path: Path, proc, timeout=120.0):
     return json.loads(path.read_text())
 
 
-def deploy_then_retrieve(bag: Path, scenario: Path, *extra, duration: float, retrieve_timeout: float = 300.0):
-    """`rsb run --stay` of the scenario; once the supervisor has seen the deployment end done, `rsb lead retrieve` on
-    the running graph (the Deploy action, to its end), then the operator ends the run with SIGINT.
-    Returns (the retrieve call, the run's stdout, stderr, exit status); AssertionError if the deployment failed."""
+def deploy_then(bag: Path, scenario: Path, *extra, then=("retrieve",), duration: float, then_timeout: float = 300.0):
+    """`rsb run --stay` of the scenario; once the supervisor has seen the deployment end done, `rsb lead THEN...` on
+    the running graph (retrieve, or advance --shifts K: the Deploy action, to its end), then the operator ends the run
+    with SIGINT. Returns (the lead call, the run's stdout, stderr, exit status); AssertionError if the deployment
+    failed."""
     import signal
 
     from conftest import rsb
@@ -46,10 +47,24 @@ def deploy_then_retrieve(bag: Path, scenario: Path, *extra, duration: float, ret
     if "deployment done" not in line:
         proc.send_signal(signal.SIGINT)
         raise AssertionError((line, proc.communicate(timeout=120)[1][-3000:]))
-    call = rsb("lead", "retrieve", "--domain-id", info["domain_id"], timeout=retrieve_timeout)
-    proc.send_signal(signal.SIGINT)  # the retrieval has ended; the operator ends the run (nothing else to wait for)
+    call = rsb("lead", *then, "--domain-id", info["domain_id"], timeout=then_timeout)
+    proc.send_signal(signal.SIGINT)  # the goal has ended; the operator ends the run (nothing else to wait for)
     out, err = proc.communicate(timeout=120)
     return call, out, err, proc.returncode
+
+
+def deploy_then_analyze(tmp_path: Path, scenario: Path, *extra, then=("retrieve",), duration: float,
+                        then_timeout: float = 300.0):
+    """deploy_then, asserting that the lead's goal ended done and the operator's SIGINT ended the run; then `rsb
+    analyze --json` of its bag (printed). Returns (the analysis, the bag)."""
+    from conftest import rsb
+    bag = tmp_path / "bag"
+    call, out, err, rc = deploy_then(bag, scenario, *extra, then=then, duration=duration, then_timeout=then_timeout)
+    assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr[-3000:])
+    assert rc == 130 and "interrupted by SIGINT" in err, err[-3000:]
+    path = tmp_path / "analysis.json"
+    print(rsb("analyze", bag, "--json", path, check=True).stdout)
+    return json.loads(path.read_text()), bag
 
 
 def wait_for_sim_time(domain_id: int, t: float, timeout=60.0) -> float | None:

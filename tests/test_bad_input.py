@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import subprocess
-from pathlib import Path
 
 import pytest
 
@@ -11,17 +10,6 @@ from rsbtools import paths
 from conftest import REPO, rsb
 
 GOOD = REPO / "scenarios" / "default.yaml"
-HIGHWAY = REPO / "scenarios" / "highway_45mph.yaml"     # a lead that drives the shoulder
-
-
-def _moving_zone(folder: Path) -> Path:
-    """The 45 mph closure with a work zone that moves with the crew (goal.moving_zone: not run by the graph yet)."""
-    import yaml
-    doc = yaml.safe_load(HIGHWAY.read_text())
-    doc["goal"]["moving_zone"] = {"speed": 1 / 60, "length": 30.0}
-    path = folder / "moving_zone.yaml"
-    path.write_text(yaml.safe_dump(doc))
-    return path
 
 
 def _refused(tmp_path, scenario, *extra, bag=None, capsys=None):
@@ -66,11 +54,6 @@ def test_unknown_key(tmp_path, capsys):
                                     (99, "--barrels")])
 def test_bad_barrel_count(tmp_path, capsys, n, text):
     assert text in _refused(tmp_path, GOOD, "--barrels", n, capsys=capsys)
-
-
-def test_a_moving_work_zone_is_refused_before_anything_starts(tmp_path, capsys):
-    assert "goal.moving_zone (a work zone that moves with the crew) is not run by the node graph yet" in \
-        _refused(tmp_path, _moving_zone(tmp_path), capsys=capsys)
 
 
 def test_unwritable_bag_path(tmp_path, capsys):
@@ -123,8 +106,6 @@ def _node(tmp_path, ros_domain, exe, *params):
     ("sim_node", [], "scenario: a scenario YAML path is required"),
     ("sim_node", [f"scenario:={GOOD}", "real_time_factor:=-1.0"], "real_time_factor must be >= 0"),
     ("lead_node", ["scenario:=/nonexistent.yaml"], "file not found"),
-    ("lead_node", ["scenario:={MOVING_ZONE}"], "not run by the node graph yet"),
-    ("sim_node", ["scenario:={MOVING_ZONE}"], "not run by the node graph yet"),
     ("lead_node", [f"scenario:={GOOD}", "time_law:=quintic"], "time law must be one of cubic, trapezoid, got 'quintic'"),
     ("lead_node", [f"scenario:={GOOD}", "planner_mode:=fast"],
      "planner_mode must be one of prioritized, exhaustive, got 'fast'"),
@@ -132,7 +113,6 @@ def _node(tmp_path, ros_domain, exe, *params):
     ("barrel_fleet", ["barrel_ids:=[3,0]"], "barrel_id must be in 1..65535, got 0"),
 ])
 def test_node_refuses_invalid_parameter(tmp_path, ros_domain, exe, params, text):
-    params = [p.replace("{MOVING_ZONE}", str(_moving_zone(tmp_path))) if "{MOVING_ZONE}" in p else p for p in params]
     proc = _node(tmp_path, ros_domain, exe, *params)
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert text in proc.stdout + proc.stderr

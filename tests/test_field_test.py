@@ -51,10 +51,10 @@ def test_operator_retrieves_the_barrels_through_the_graph(tmp_path):
 
     from rsb_common import topics
 
-    from runhelpers import bag_messages, deploy_then_retrieve
+    from runhelpers import bag_messages, deploy_then
 
     bag = tmp_path / "bag"
-    call, out, err, rc = deploy_then_retrieve(bag, SCENARIO, "--barrels", 3, duration=300)
+    call, out, err, rc = deploy_then(bag, SCENARIO, "--barrels", 3, duration=300)
     assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr)
     assert rc == 130 and "interrupted by SIGINT" in err, err[-3000:]
     from rsb_lead.lead_interfaces import phase_name

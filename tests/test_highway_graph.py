@@ -7,15 +7,13 @@ contact, no work-area exit, the safety distance kept over the whole run, the lea
 truth where it localized itself at each station, and its base never refused a goal."""
 from __future__ import annotations
 
-import json
-
 import pytest
 
 from rsb_common import topics
 from rsb_common.scenario import load_scenario
 
-from conftest import REPO, rsb
-from runhelpers import bag_messages, deploy_then_retrieve
+from conftest import REPO
+from runhelpers import bag_messages, deploy_then_analyze
 
 SCENARIO = REPO / "scenarios" / "highway_45mph.yaml"
 MAX_TRUE_FINAL_ERROR_M = 0.10      # issue 13's goal
@@ -26,14 +24,7 @@ pytestmark = pytest.mark.graph
 
 def test_a_full_size_closure_from_a_lead_that_drives_the_shoulder_then_retrieved(tmp_path):
     sc = load_scenario(SCENARIO)
-    bag = tmp_path / "bag"
-    call, out, err, rc = deploy_then_retrieve(bag, SCENARIO, "--fleet", duration=1400, retrieve_timeout=900)
-    assert call.returncode == 0 and "result:          done" in call.stdout, (call.stdout, call.stderr[-3000:])
-    assert rc == 130 and "interrupted by SIGINT" in err, err[-3000:]
-    path = tmp_path / "analysis.json"
-    ana = rsb("analyze", bag, "--json", path, check=True)
-    print(ana.stdout)
-    f = json.loads(path.read_text())
+    f, bag = deploy_then_analyze(tmp_path, SCENARIO, "--fleet", duration=1400, then_timeout=900)
     assert f["phase"] == "done" and f["stations"] == 10 and f["placed"] == len(sc.barrels) == 20, f
     assert f["max_final_error_m"] <= MAX_TRUE_FINAL_ERROR_M, f["final_error_m"]
     back = f["retrieval"]

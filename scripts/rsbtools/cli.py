@@ -138,9 +138,11 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=7, help="random: placement seed; both: the simulator's seed")
     g.add_argument("-o", "--output", required=True, help="file to write (must not exist)")
 
-    ld = sub.add_parser("lead", help="operator interface of a running lead: deploy or retrieve (the Deploy action, "
-                                    "with a progress display; Ctrl-C cancels), stop, resume (at once)")
-    ld.add_argument("action", choices=("deploy", "retrieve", "stop", "resume"))
+    ld = sub.add_parser("lead", help="operator interface of a running lead: deploy, retrieve, or advance a moving zone "
+                                    "(the Deploy action, with a progress display; Ctrl-C cancels), stop, resume (at once)")
+    ld.add_argument("action", choices=("deploy", "retrieve", "advance", "stop", "resume"))
+    ld.add_argument("--shifts", type=int, default=1, help="advance: shifts of the moving zone (goal.moving_zone) to "
+                                                          "run, each one column further when due (default 1)")
     ld.add_argument("--domain-id", type=int, required=True, help="the run's ROS_DOMAIN_ID (rsb run prints it)")
 
     bg = sub.add_parser("bag", help="bag tools: recover a bag cut short (a crash, a full disk)")

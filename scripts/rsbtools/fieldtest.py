@@ -183,11 +183,13 @@ def _zone_campaign(base, args) -> int:
                      "taper_out_s": r.taper_out_s, "taper_out_id": r.taper_out_id,
                      "min_buffer_m": r.min_buffer_m, "min_cover_m": r.min_cover_m,
                      "min_separation_m": r.min_separation_m, "collisions": r.contacts,
+                     "work_area_violations": r.work_area_violations,
                      "max_final_error_m": max(r.final_errors.values()), "cycle_s_max": max(cycles, default=math.nan),
                      "sustainable_m_per_min": r.sustainable_m_per_min})
     done = [r for r in rows if r["phase"] == "done"]
     z = base.moving_zone
     summary = {"runs": len(rows), "completed": len(done), "collisions": sum(r["collisions"] for r in rows),
+               "work_area_violations": sum(r["work_area_violations"] for r in rows),
                "shifts": args.shifts, "zone_speed_m_per_min": z.speed * 60.0, "zone_length_m": z.length,
                "moved_per_min": min(r["moved_per_min"] for r in rows),
                "taper_out_s_max": max(r["taper_out_s"] for r in rows),
@@ -206,7 +208,8 @@ def _zone_campaign(base, args) -> int:
           f"{TOLERANCE_M * 100:.0f} cm from both its slots; goal: one command period, {period:g} s)")
     print(f"  buffer, cover:          at least {summary['min_buffer_m']:.1f} m and {summary['min_cover_m']:.1f} m "
           f"(taper's end to the activity area, the activity area to the tangent's front)")
-    print(f"  min separation:         {summary['min_separation_m']:.2f} m; contacts {summary['collisions']}")
+    print(f"  min separation:         {summary['min_separation_m']:.2f} m; contacts {summary['collisions']}, "
+          f"work-area exits {summary['work_area_violations']}")
     print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (true, the last layout's slots)")
     print(f"  a shift's cycle:        at most {summary['cycle_s_max']:.0f} s: the lead keeps up with a zone of up to "
           f"{summary['sustainable_m_per_min']:.2f} m/min")

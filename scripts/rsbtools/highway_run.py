@@ -61,7 +61,9 @@ def highway_figures(bag: Path, scenario) -> dict:
     """The demo's figures from the bag (module docstring); ValueError if the bag lacks what they need. A run that
     also retrieved the closure (`rsb lead retrieve` after the deployment) gets its figures under "retrieval": the
     time from its start to its done state, its stations, and every device's true final error to its drop spot;
-    the separation, contacts and exits are then the whole run's."""
+    the separation, contacts and exits are then the whole run's. With goal.moving_zone the run after the deployment
+    is its moving zone instead (`rsb lead advance`), under "moving_zone": its time, every device's true final error to
+    the nearest slot of the zone's lattice, and how long each device rode on the lead (NaN ground truth)."""
     from rsb_lead.field_metrics import field_figures, plan_deviation
 
     run = read_highway(bag)
@@ -105,7 +107,13 @@ def highway_figures(bag: Path, scenario) -> dict:
            "work_area_violations": figs["work_area_violations"],
            "lead_pose_error_m": lead_errors, "max_lead_pose_error_m": max(lead_errors, default=math.nan)}
     back = [p for p in run["plans"] if p["t0"] > done]
-    if back:
+    if back and scenario.moving_zone is not None:
+        out["moving_zone"] = _zone_figures(scenario, states, done, times, truth, targets)
+        whole = field_figures(times, {i: truth[:, k] for k, i in enumerate(ids)}, {}, {}, (math.inf, math.inf),
+                              scenario.world.work_area, scenario.robot.radius)
+        out.update(min_separation_m=whole["min_separation_m"], collisions=whole["collisions"],
+                   work_area_violations=whole["work_area_violations"])
+    elif back:
         began = next((s["time"] for s in states if s["time"] > done and s["phase"] not in ("done", "idle")), done)
         ended = next((s["time"] for s in states if s["time"] > began and s["phase"] == "done"), math.nan)
         drops = {b.id: tuple(b.pose[:2]) for b in scenario.barrels}
@@ -119,6 +127,29 @@ def highway_figures(bag: Path, scenario) -> dict:
     return out
 
 
+def _zone_figures(scenario, states, done: float, times, truth, targets: dict) -> dict:
+    """The moving zone's part of a run (highway_figures)."""
+    from rsb_lead.moving_zone import plan_moving_zone
+
+    lat = plan_moving_zone(scenario, targets).lattice
+    began = next((s["time"] for s in states if s["time"] > done and s["phase"] not in ("done", "idle")), done)
+    ended = next((s["time"] for s in states if s["time"] > began and s["phase"] in ("done", "failed", "stopped")),
+                 math.nan)
+    final = states[-1] if states else {"phase": "unknown"}
+    last = truth[-1]                                                     # (N, 2)
+    cols = np.round((last[:, 0] - lat.start_x) / lat.spacing)
+    slot_x = lat.start_x + cols * lat.spacing
+    dy = np.min(np.abs(last[:, 1, None] - np.asarray(lat.ys)[None, :]), axis=1)
+    err = np.hypot(last[:, 0] - slot_x, dy)
+    dt = np.diff(times, append=times[-1])
+    aboard = np.isnan(truth[:, :, 0])
+    ids = scenario.barrel_ids()
+    return {"phase": final["phase"], "reason": final.get("reason", ""), "time_s": ended - began,
+            "final_error_m": {i: float(err[k]) for k, i in enumerate(ids)}, "max_final_error_m": float(np.nanmax(err)),
+            "aboard_s": {i: float(dt[aboard[:, k]].sum()) for k, i in enumerate(ids) if aboard[:, k].any()},
+            "on_road_at_end": int((~aboard[-1]).sum())}
+
+
 def format_highway(f: dict) -> str:
     rows = [("deployment", f"{f['phase']}" + (f" ({f['reason']})" if f["reason"] else "")),
             ("devices placed", f"{f['placed']} of {f['devices']}, from {f['stations']} stations"),
@@ -130,6 +161,14 @@ def format_highway(f: dict) -> str:
             ("contacts / work-area exits", f"{f['collisions']} / {f['work_area_violations']}"),
             ("the lead's own pose error", f"at most {f['max_lead_pose_error_m'] * 100:.1f} cm over "
                                           f"{len(f['lead_pose_error_m'])} stations")]
+    z = f.get("moving_zone")
+    if z:
+        rows[6:6] = [("moving zone", f"{z['phase']}" + (f" ({z['reason']})" if z["reason"] else "")
+                      + f", {z['time_s']:.1f} s; devices aboard the lead: "
+                      + (", ".join(f"{i} for {s:.0f} s" for i, s in z["aboard_s"].items()) or "none")),
+                     ("max final error to the zone's slots", f"{z['max_final_error_m'] * 100:.1f} cm (true)")]
+        rows[8] = ("min separation (whole run)", rows[8][1])
+        rows[9] = ("contacts / work-area exits (whole run)", rows[9][1])
     r = f.get("retrieval")
     if r:
         rows[6:6] = [("retrieval", f"{r['phase']}" + (f" ({r['reason']})" if r["reason"] else "")

@@ -1,9 +1,9 @@
 """`rsb lead ACTION --domain-id D`: the operator's interface to a running lead_node.
 
-deploy / retrieve send an rsb_msgs/Deploy goal to /lead/deploy and show its feedback (one progress bar
-per barrel and the phase); Ctrl-C cancels the goal (a controlled stop: run-enable off). The result's
-field figures are printed; the exit status is 0 only when the deployment succeeded. stop / resume call
-the std_srvs/Trigger services, which act at once.
+deploy / retrieve / advance (--shifts K: a moving zone) send an rsb_msgs/Deploy goal to /lead/deploy and
+show its feedback (one progress bar per barrel and the phase); Ctrl-C cancels the goal (a controlled stop:
+run-enable off). The result's field figures are printed; the exit status is 0 only when the deployment
+succeeded. stop / resume call the std_srvs/Trigger services, which act at once.
 """
 from __future__ import annotations
 
@@ -83,7 +83,7 @@ def _spin_until(node, fut, timeout=None, stop=None) -> bool:
     return fut.done()
 
 
-def run_goal(node, kind: int, display, out=sys.stdout, err=sys.stderr) -> int:
+def run_goal(node, kind: int, display, out=sys.stdout, err=sys.stderr, shifts: int = 0) -> int:
     """Send a Deploy goal, show its feedback until the result; Ctrl-C cancels it. Returns the exit status."""
     from rclpy.action import ActionClient
 
@@ -95,7 +95,7 @@ def run_goal(node, kind: int, display, out=sys.stdout, err=sys.stderr) -> int:
     if not client.wait_for_server(timeout_sec=GOAL_TIMEOUT):
         print(f"rsb lead: error: no lead ({topics.LEAD_DEPLOY_ACTION} not available)", file=err)
         return 1
-    sent = client.send_goal_async(Deploy.Goal(kind=kind), feedback_callback=lambda m: display.update(m.feedback,
+    sent = client.send_goal_async(Deploy.Goal(kind=kind, shifts=shifts), feedback_callback=lambda m: display.update(m.feedback,
                                                                                                       phase_name))
     if not _spin_until(node, sent, GOAL_TIMEOUT):
         print(f"rsb lead: error: the lead did not answer the goal within {GOAL_TIMEOUT:.0f} s", file=err)
@@ -153,9 +153,10 @@ def main_lead(args) -> int:
     rclpy.init(domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel the goal
     node = rclpy.create_node("rsb_operator")
     try:
-        if args.action in ("deploy", "retrieve"):
-            kind = Deploy.Goal.KIND_DEPLOY if args.action == "deploy" else Deploy.Goal.KIND_RETRIEVE
-            return run_goal(node, kind, ProgressDisplay())
+        if args.action in ("deploy", "retrieve", "advance"):
+            kind = {"deploy": Deploy.Goal.KIND_DEPLOY, "retrieve": Deploy.Goal.KIND_RETRIEVE,
+                    "advance": Deploy.Goal.KIND_ADVANCE}[args.action]
+            return run_goal(node, kind, ProgressDisplay(), shifts=args.shifts if args.action == "advance" else 0)
         return call_trigger(node, topics.LEAD_STOP_SERVICE if args.action == "stop" else topics.LEAD_RESUME_SERVICE)
     finally:
         node.destroy_node()

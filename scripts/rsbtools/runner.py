@@ -100,8 +100,6 @@ def preflight(scenario: str, bag: str, barrels: int | None, duration: float | No
         sc = load_scenario(scenario)
     except ScenarioError as exc:
         raise RunError(f"scenario: {exc}") from None
-    if sc.graph_problem():
-        raise RunError(f"scenario: {sc.graph_problem()}")
     if barrels is not None:
         if barrels < 1:
             raise RunError(f"--barrels must be >= 1, got {barrels}")

@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Plan.msg"
   "srv/InjectFault.srv"
   "action/Deploy.action"
+  "action/Load.action"
   DEPENDENCIES builtin_interfaces std_msgs nav_msgs
 )
 

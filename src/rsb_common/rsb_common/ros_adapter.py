@@ -50,8 +50,6 @@ def scenario_from_params(params: dict):
         scenario = scenario.with_barrel_count(params["barrel_count"]) if params["barrel_count"] else scenario
     except ScenarioError as exc:
         raise ParameterInvalid(f"scenario: {exc}") from exc
-    if scenario.graph_problem():
-        raise ParameterInvalid(f"scenario: {scenario.graph_problem()}")
     return scenario
 
 

@@ -50,6 +50,7 @@ LEAD_FIXES = "/lead/fixes"
 LEAD_MARKERS = "/lead/markers"
 LEAD_SCENE = "/lead/scene"
 LEAD_DEPLOY_ACTION = "/lead/deploy"          # rsb_msgs/action/Deploy: deploy, retrieve or given targets
+LEAD_LOADER_ACTION = "/lead/loader"          # rsb_msgs/action/Load: the lead base's loader (goal.moving_zone)
 LEAD_STOP_SERVICE = "/lead/stop"             # std_srvs/Trigger: global stop, run-enable off at once
 LEAD_RESUME_SERVICE = "/lead/resume"         # std_srvs/Trigger: re-arm (run-enable off for a pulse, then on)
 LEAD_GOAL_POSE = "/lead/goal_pose"           # a moving lead: where its base drives next (x on its shoulder line)
@@ -108,7 +109,8 @@ def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int 
         TopicSpec(SCAN, "sensor_msgs/msg/LaserScan", "sim_node", "lead_node",
                   "LMS200: 75 Hz at 1 deg, 37.5 Hz at 0.5 deg (default), 18.75 Hz at 0.25 deg", "sensor", 37.5),
         TopicSpec(GROUND_TRUTH, "geometry_msgs/msg/PoseArray", "sim_node", "analysis, recorder",
-                  "20 Hz sim time, one pose per barrel in ascending id order", "reliable", 20.0),
+                  "20 Hz sim time, one pose per barrel in ascending id order (NaN: aboard the lead, not on the road)",
+                  "reliable", 20.0),
         TopicSpec(MARKERS, "visualization_msgs/msg/MarkerArray", "sim_node", "RViz / Foxglove",
                   "5 Hz sim time", "reliable", 5.0),
         TopicSpec(SIM_EVENTS, "rsb_msgs/msg/SimEvent", "sim_node", "analysis, tests",

@@ -34,12 +34,11 @@ from rsb_lead.stationed_deployment import StationConfig, StationedDeployment
 from rsb_sim.dynamics import OdometryErrors, PlantParams
 from rsb_sim.laser import LaserParams
 from rsb_sim.lead_vehicle import LeadVehicle, LeadVehicleParams, PoseNoiseParams, PoseSource
+from rsb_sim.loader import DROP_JITTER_M, DROP_YAW_JITTER
 
 from .field_test import lead_period
 from .harness import Harness
 
-DROP_JITTER_M = 0.05                     # m, each axis, uniform: where a dropped barrel lands
-DROP_YAW_JITTER = math.radians(3.0)      # rad, uniform: how it is turned
 STEP_TIMEOUT_S = 120.0                   # s of sim time a station may take beyond its planned drive
 SERIAL_CONE_MACHINE_S = 10.0             # s per device (issue 13's yardstick)
 POSE_RATE_HZ = 10.0                      # the lead's pose source (sim_node's lead_pose_rate default)

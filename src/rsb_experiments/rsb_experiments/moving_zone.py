@@ -3,9 +3,9 @@
 It starts from the deployed closure (the deployment itself is run_highway's): every device on its
 layout-0 slot, landed within DROP_JITTER_M, and the lead's tracks of them from that deployment. The
 lead's ZoneSequence (rsb_lead.zone_sequence) then runs each shift when it is due, as the lead node
-would. The base's loader is simulated here: a job takes LOAD_S; a device aboard is kept by the plant
-out of the laser's reach (it rides on the lead), and one set down lands within DROP_JITTER_M of where
-the lead drops it.
+would. The base's loader is the simulator's (rsb_sim.loader, as sim_node serves it): a job takes its
+duration while the vehicle stands, a device aboard is kept by the plant out of the laser's reach (it
+rides on the lead), and one set down lands within the drop jitter of where the lead sets it.
 
 The same objects as run_highway (highway._World): the plant, the LMS200, every barrel's
 LocalController, the lead's LeadVehicle on its RTK pose source, and the lead's StationedDeployment
@@ -21,6 +21,7 @@ import numpy as np
 
 from rsb_barrel.local_controller import ControllerConfig, LocalController
 from rsb_lead.deployment import DONE, FAILED, STOPPED, DeployConfig, dropped_track
+from rsb_lead.field_metrics import field_figures
 from rsb_lead.localization import DetectorParams, Localizer
 from rsb_lead.moving_zone import plan_moving_zone, taper_out_time
 from rsb_lead.station_plan import closure_targets, plan_moves
@@ -28,14 +29,13 @@ from rsb_lead.stationed_deployment import StationConfig
 from rsb_lead.zone_sequence import ZoneSequence
 from rsb_sim.dynamics import OdometryErrors, PlantParams
 from rsb_sim.lead_vehicle import LeadVehicle, LeadVehicleParams, PoseNoiseParams, PoseSource
+from rsb_sim.loader import DROP_JITTER_M, DROP_YAW_JITTER, LOAD, Loader, LoaderParams
 
 from .field_test import lead_period
 from .harness import Harness
-from .highway import DROP_JITTER_M, DROP_YAW_JITTER, _World, planner_now
+from .highway import _World, planner_now
 
-LOAD_S = 5.0                    # s the lead stands to load or set down a device
 TOLERANCE_M = 0.10              # m: a taper device farther than this from its slot is out of place
-ABOARD = (0.0, 1.0e4)           # m: where the plant keeps a device riding on the lead (out of the laser's reach)
 
 
 @dataclass
@@ -50,7 +50,8 @@ class ZoneResult:
     min_buffer_m: float = math.inf
     min_cover_m: float = math.inf
     min_separation_m: float = math.inf
-    contacts: int = 0
+    contacts: int = 0             # touch events (rsb_lead.field_metrics)
+    work_area_violations: int = 0
     final_errors: dict = field(default_factory=dict)   # id -> m, true position to its slot in the last layout
     period_s: float = math.nan    # s between shifts (the zone advances one column)
     spacing_m: float = math.nan
@@ -69,9 +70,9 @@ class ZoneResult:
 def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams = PlantParams(),
                     errors: OdometryErrors = OdometryErrors(), deploy: DeployConfig = DeployConfig(),
                     controller=ControllerConfig, station: StationConfig | None = None,
-                    tolerance: float = TOLERANCE_M) -> ZoneResult:
+                    tolerance: float = TOLERANCE_M, loader: LoaderParams | None = None) -> ZoneResult:
     """Advance the scenario's closure (goal.moving_zone and a lead block) by `shifts` shifts, in process: the lead's
-    ZoneSequence with the base's loader simulated (LOAD_S a device); then the rest of the last shift's period."""
+    ZoneSequence with the base's loader simulated (rsb_sim.loader); then the rest of the last shift's period."""
     ids, lead = scenario.barrel_ids(), scenario.lead
     drops = {b.id: tuple(b.pose) for b in scenario.barrels}
     targets = closure_targets(scenario, drops)
@@ -94,8 +95,8 @@ def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams
     loc = Localizer(seq.scan_pose, DetectorParams(radius=w.radius))
     t0 = h.t
     cap = zone.due_s(shifts + 1) + 600.0
+    base = Loader(loader or LoaderParams(), rng)
     aboard = {}                                  # id -> (loaded, dropped) sim times
-    loading = None                               # (done at, request) of the loader's job
     w.sd_pose(seq)
     seq.start(h.t)
     while seq.phase not in (DONE, FAILED, STOPPED):
@@ -107,19 +108,16 @@ def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams
             target = goal - w.source.drift[0]           # the base steers on its own estimate
             if abs(target - vehicle.true_pose[0]) > 1e-3:
                 vehicle.drive_to(target)
-        if seq.loader is not None and loading is None:
-            loading = (h.t + LOAD_S, seq.loader)
-        if loading is not None and h.t >= loading[0] - 1e-9:
-            op, i, pose = loading[1]
-            if op == "load":                          # it rides on the lead, out of the laser's reach
-                h.plant.displace(index[i], (*ABOARD, yaw0))
-                aboard[i] = (h.t, math.inf)
-            else:                                     # set down where the lead drops it, within the jitter
-                h.plant.displace(index[i], (pose[0] + rng.uniform(-DROP_JITTER_M, DROP_JITTER_M),
-                                            pose[1] + rng.uniform(-DROP_JITTER_M, DROP_JITTER_M),
-                                            pose[2] + rng.uniform(-DROP_YAW_JITTER, DROP_YAW_JITTER)))
-                aboard[i] = (aboard[i][0], h.t)
-            loading = None
+        if seq.loader is not None and base.job is None:
+            op, i, drop = seq.loader
+            problem = base.request(h.t, op, index[i], drop, vehicle.true_pose, vehicle.arrived,
+                                   h.plant.pose[index[i], :2])
+            if problem:
+                seq.on_loader(h.t, False, problem)
+        job = base.poll(h.t, h.plant.displace)
+        if job is not None:
+            i = ids[job.index]
+            aboard[i] = (h.t, math.inf) if job.op == LOAD else (aboard[i][0], h.t)
             seq.on_loader(h.t, True)
         loc.laser_pose = seq.scan_pose
         lead_period(h, seq, ctls, ids, w.seq, vehicle.laser_pose, w.lp, loc, w.circles_w, w.segments, w.radius, rng)
@@ -157,15 +155,11 @@ def _figures(result: ZoneResult, w: _World, zone, ids, index, seq, aboard: dict,
     for i, (a, b) in aboard.items():              # the devices that rode on the lead
         on_road[(times >= a) & (times < b), index[i]] = False
     result.zone_s = float(times[-1] - t0) if len(times) else 0.0
-    # separation and contacts of the devices on the road
-    d = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)
-    both = on_road[:, :, None] & on_road[:, None, :]
-    d = np.where(both, d, np.inf)
-    n = len(ids)
-    d[:, np.arange(n), np.arange(n)] = np.inf
-    result.min_separation_m = float(d.min()) if d.size else math.inf
-    touched = (d < 2 * w.radius).any(axis=0)
-    result.contacts = int(np.triu(touched, 1).sum())
+    positions = {i: np.where(on_road[:, index[i], None], xy[:, index[i]], np.nan) for i in ids}
+    # separation, contacts and work-area exits of the devices on the road (NaN: aboard), as the field test counts them
+    figs = field_figures(times, positions, {}, {}, (math.inf, math.inf), w.scenario.world.work_area, w.radius)
+    result.min_separation_m, result.contacts = figs["min_separation_m"], figs["collisions"]
+    result.work_area_violations = figs["work_area_violations"]
     # the taper: each device's slots over time (its old and its new while it steps across)
     slots = {i: np.full((len(times), 2, 2), np.nan) for i in ids}
     current: dict = {}
@@ -176,7 +170,6 @@ def _figures(result: ZoneResult, w: _World, zone, ids, index, seq, aboard: dict,
         sel = (times >= ta) & (times < tb)
         for i, sl in current.items():
             slots[i][sel] = np.asarray([sl[0], sl[-1]]) if sl else np.nan
-    positions = {i: np.where(on_road[:, index[i], None], xy[:, index[i]], np.nan) for i in ids}
     result.taper_out_s, result.taper_out_id = taper_out_time(times, positions, slots, tolerance)
     # buffer (the taper's end to the activity area) and cover (the activity area to the front device in place)
     zt = times - t0

@@ -4,7 +4,8 @@ ROS-free; `rsb analyze` computes them from a bag, the in-process field test and 
 the plant. Deviation is the distance of the true centre from the barrel's planned path (the
 curve, as the thesis measures it in Fig. 6-6), during the plan's execution; the final error is the
 true centre against the target at the end; separation, collisions (centres closer than two
-radii) and work-area violations are counted over the whole run.
+radii) and work-area violations are counted over the whole run. A NaN position is a barrel that is not
+on the road (aboard the lead, in a moving work zone): it is never in contact, nearest or outside.
 """
 from __future__ import annotations
 
@@ -41,12 +42,13 @@ def field_figures(times, true_xy: dict, paths: dict, targets: dict, t_exec: tupl
     for a in range(len(ids)):
         for b in range(a + 1, len(ids)):
             d = np.linalg.norm(xy[:, a] - xy[:, b], axis=-1)
-            min_sep = min(min_sep, float(d.min()))
+            if not np.isnan(d).all():
+                min_sep = min(min_sep, float(np.nanmin(d)))
             touch = d < 2 * radius
             collisions += int(np.count_nonzero(touch[1:] & ~touch[:-1]) + (1 if touch[0] else 0))
     violations = 0
     for n in range(len(ids)):
-        inside = points_in_polygon(xy[:, n], work_area)
+        inside = points_in_polygon(xy[:, n], work_area) | np.isnan(xy[:, n, 0])
         violations += int(np.count_nonzero(~inside[1:] & inside[:-1]) + (0 if inside[0] else 1))
     return {"max_deviation_m": max(deviation.values(), default=0.0), "deviation_m": deviation,
             "max_final_error_m": max(final.values(), default=math.nan), "final_error_m": final,

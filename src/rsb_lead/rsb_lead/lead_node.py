@@ -16,7 +16,10 @@ a long callback of the main executor (a scan, the plan's publication) never hold
 With a `lead:` block in the scenario the lead drives the shoulder (rsb_lead.stationed_deployment): the worker
 plans its stations (station_plan.plan_with_stations), the lead sends its base each station's x on
 /lead/goal_pose (1 Hz while it drives), takes its own pose from /lead/pose, localizes itself at each station
-(published on /lead/localized_pose) and reads each scan with the laser where it estimates it to be.
+(published on /lead/localized_pose) and reads each scan with the laser where it estimates it to be. With
+goal.moving_zone, a Deploy goal of KIND_ADVANCE on the deployed closure runs rsb_lead.zone_sequence: each shift when
+due, its steps planned in the worker (station_plan.plan_moves), the rearmost device loaded and set down again by the
+base's loader (the rsb_msgs/Load action on /lead/loader), and the activity area on /lead/markers.
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ from concurrent.futures import ProcessPoolExecutor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -57,7 +60,7 @@ from rsb_common.ros_adapter import (
     run_node,
     scenario_from_params,
 )
-from rsb_msgs.action import Deploy
+from rsb_msgs.action import Deploy, Load
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, Heartbeat, LeadState
 from rsb_msgs.msg import Plan as PlanMsg
 
@@ -67,9 +70,11 @@ from .coordination_space import MODES
 from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
 from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, scene_markers, state_message
 from .localization import DetectorParams, Localizer
+from .moving_zone import plan_moving_zone
 from .planner import choose_targets, config_for, plan_scenario, with_targets
-from .station_plan import plan_step, plan_with_stations
+from .station_plan import plan_moves, plan_step, plan_with_stations
 from .stationed_deployment import StationedDeployment
+from .zone_sequence import ZoneSequence
 
 GOAL_PERIOD = 1.0            # s of lead time between repeats of the lead base's goal while it drives
 GOAL_POLL_PERIOD = 0.05       # s, how often a Deploy goal's coroutine looks at the deployment
@@ -78,6 +83,8 @@ FEEDBACK_PERIOD = 0.5     # s of lead time between Deploy feedback messages (and
 # (a forger can race the lead for its next seq); the retransmission settles those.
 NOT_A_REFUSAL = (BarrelStatus.REJECT_INTEGRITY, BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_REPLAY,
                  BarrelStatus.REJECT_STALE_SEQ, BarrelStatus.REJECT_DUPLICATE_SEQ)
+DRIVING = (StationedDeployment, ZoneSequence)      # what a lead that drives the shoulder runs
+ZONE = "moving zone"
 
 
 
@@ -90,6 +97,15 @@ def stationed_goal(scenario, retrieve: bool) -> tuple:
     if not plan.report["ok"]:
         return None, "the stationed plan is invalid: " + "; ".join(plan.report["problems"])
     return plan, ""
+
+
+def zone_goal(scenario, deployed: dict) -> tuple:
+    """(the moving zone of the deployed closure, "") or (None, why not): in the worker. deployed: id -> target."""
+    try:
+        return plan_moving_zone(scenario, deployed), ""
+    except ValueError as exc:
+        return None, str(exc)
+
 
 class LeadNode(Node):
     def __init__(self):
@@ -160,6 +176,8 @@ class LeadNode(Node):
             self.localized_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_LOCALIZED,
                                                        qos_profile("latched"))
             self.create_subscription(PoseWithCovarianceStamped, topics.LEAD_POSE, self._on_lead_pose, rel)
+            self.loader_client = ActionClient(self, Load, topics.LEAD_LOADER_ACTION)
+        self._loading = None             # [the ZoneSequence's loader request, future of its goal, then of its result]
         self.create_service(Trigger, topics.LEAD_STOP_SERVICE, self._on_stop)
         self.create_service(Trigger, topics.LEAD_RESUME_SERVICE, self._on_resume)
         self._starting = None            # (future of the goal check in the worker, targets, what) until it answers
@@ -211,6 +229,10 @@ class LeadNode(Node):
         """A planner callable for Deployment: runs plan_scenario in the worker thread, returns its future."""
         scenario = self.scenario if targets is None else with_targets(self.scenario, targets)
         return lambda starts: self.pool.submit(plan_scenario, scenario, self.planner_cfg, starts)
+
+    def _zone_planner(self, current, goals, lead_x, dropped):
+        """ZoneSequence's plan_for: the stations of one step of a shift (station_plan.plan_moves) in the worker."""
+        return self.pool.submit(plan_moves, self.scenario, current, goals, lead_x, dropped=dropped)
 
     def _station_planner(self, laser_pose, targets, standing):
         """StationedDeployment's planner_for: one station's plan (station_plan.plan_step) in the worker."""
@@ -294,11 +316,17 @@ class LeadNode(Node):
             return f"a deployment is running ({self.deployment.phase})"
         return ""
 
-    def _request_start(self, targets, what: str) -> str:
+    def _request_start(self, targets, what: str, shifts: int = 0) -> str:
         """Check the goal in the worker, then (_poll_start, on the tick) start the deployment; '' if submitted."""
         busy = self._busy()
         if busy:
             return busy
+        if what == ZONE:
+            d = self.deployment
+            if not (isinstance(d, StationedDeployment) and d.phase == DONE and not d.stationed.retrieve):
+                return "a moving zone starts from a completed deployment of the closure (the lead's tracks of it)"
+            self._starting = (self.pool.submit(zone_goal, self.scenario, dict(d.stationed.targets)), shifts, what)
+            return ""
         if self.moving:
             retrieval = what == "retrieval"
             if targets is not None and not retrieval:
@@ -332,6 +360,9 @@ class LeadNode(Node):
             return
         self._starting, self._link_wait_since = None, None
         stationed = None                   # a lead that drives: the worker's (plan, problem); else its problem
+        if what == ZONE:
+            self._start_zone(now, fut, targets, down)
+            return
         try:
             if self.moving:
                 stationed, problem = fut.result()
@@ -366,6 +397,58 @@ class LeadNode(Node):
         self.deployment.start(now, known)
         self.get_logger().info(f"{what} started")
 
+    def _start_zone(self, now: float, fut, shifts: int, down: list) -> None:
+        """The worker has answered a KIND_ADVANCE goal: run its ZoneSequence from the deployment's tracks, or fail it."""
+        old = self.deployment
+        try:
+            zone, problem = fut.result()
+        except Exception as exc:  # noqa: BLE001 - a check that crashed is a goal that cannot be planned
+            zone, problem = None, f"the goal check failed: {type(exc).__name__}: {exc}"
+        if down and not problem:
+            problem = f"no radio link to barrels {down} after {self.p['link_wait']:g} s"
+        if zone is not None and not problem:
+            self.deployment = ZoneSequence(self.scenario, zone, self.deploy_cfg, self._station_planner,
+                                           self._zone_planner, old.tracks, shifts,
+                                           work_area=self.scenario.world.work_area)
+            if self._lead_pose is not None:
+                self.deployment.on_lead_pose(*self._lead_pose)
+            self.deployment.start(now)
+            self.get_logger().info(f"moving zone started: {shifts} shifts, one every {zone.period_s:.0f} s "
+                                   f"({zone.speed * 60:.2f} m/min)")
+            return
+        self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None), self.scenario.world.work_area)
+        self.deployment.start(now)
+        self.deployment._fail(now, problem)
+
+    def _serve_loader(self, now: float) -> None:
+        """The ZoneSequence's loader request as an rsb_msgs/Load goal to the base, and its result back to it."""
+        d = self.deployment
+        if self._loading is None:
+            if not isinstance(d, ZoneSequence) or d.loader is None or not self.loader_client.server_is_ready():
+                return                      # no loader: the sequence fails on its own timeout
+            op, i, drop = d.loader
+            goal = Load.Goal(op=Load.Goal.OP_LOAD if op == "load" else Load.Goal.OP_UNLOAD, barrel_id=i)
+            if drop is not None:
+                goal.drop.x, goal.drop.y, goal.drop.yaw = (float(v) for v in drop)
+            self._loading = [d, self.loader_client.send_goal_async(goal), None]
+            self.get_logger().info(f"loader: {op} device {i}")
+            return
+        seq, sent, result = self._loading
+        if result is None:
+            if not sent.done():
+                return
+            handle = sent.result()
+            if not handle.accepted:
+                self._loading = None
+                seq.on_loader(now, False, "the loader rejected the goal")
+                return
+            self._loading[2] = handle.get_result_async()
+            return
+        if result.done():
+            self._loading = None
+            res = result.result().result
+            seq.on_loader(now, bool(res.success), res.message)
+
     # -- the Deploy action -------------------------------------------------------------------
     def _goal_targets(self, goal):
         """(targets {id: (x, y)} or None for the scenario's goal, what) of a Deploy goal; ValueError if malformed."""
@@ -373,6 +456,12 @@ class LeadNode(Node):
             return None, "deployment"
         if goal.kind == Deploy.Goal.KIND_RETRIEVE:
             return {b.id: tuple(b.pose[:2]) for b in self.scenario.barrels}, "retrieval"
+        if goal.kind == Deploy.Goal.KIND_ADVANCE:
+            if self.scenario.moving_zone is None:
+                raise ValueError(f"KIND_ADVANCE needs a scenario with goal.moving_zone ({self.scenario.source} has none)")
+            if goal.shifts < 1:
+                raise ValueError(f"KIND_ADVANCE needs shifts >= 1, got {goal.shifts}")
+            return None, ZONE
         if goal.kind == Deploy.Goal.KIND_TARGETS:
             if len(goal.target_ids) != len(goal.targets) or not goal.targets:
                 raise ValueError(f"KIND_TARGETS needs as many targets as target_ids, got {len(goal.targets)} "
@@ -381,7 +470,8 @@ class LeadNode(Node):
             if not all(math.isfinite(v) for xy in pts.values() for v in xy):
                 raise ValueError("a target is not finite")
             return pts, "deployment to the given targets"
-        raise ValueError(f"unknown goal kind {goal.kind} (Deploy.Goal.KIND_DEPLOY, KIND_RETRIEVE or KIND_TARGETS)")
+        raise ValueError(f"unknown goal kind {goal.kind} (Deploy.Goal.KIND_DEPLOY, KIND_RETRIEVE, KIND_TARGETS or "
+                         "KIND_ADVANCE)")
 
     def _on_goal(self, goal) -> GoalResponse:
         busy = self._busy()
@@ -417,7 +507,7 @@ class LeadNode(Node):
         try:
             targets, what = self._goal_targets(goal_handle.request)
             self._goal = None                            # _request_start checks that nothing is in progress
-            why = self._request_start(targets, what)
+            why = self._request_start(targets, what, int(goal_handle.request.shifts))
             self._goal = goal_handle
             if why:
                 return self._finish(goal_handle, result, accepted, why)
@@ -518,13 +608,13 @@ class LeadNode(Node):
                                    f"finite (a finite pose in '{topics.MAP_FRAME}')", throttle_duration_sec=5.0)
             return
         self._lead_pose = (self._now(), pose, cov)
-        if isinstance(self.deployment, StationedDeployment):
+        if isinstance(self.deployment, DRIVING):
             self.deployment.on_lead_pose(*self._lead_pose)
 
     def _drive_lead(self, now: float) -> None:
         """The base's goal while the lead drives (repeated at GOAL_PERIOD), and its pose at each station once."""
         d = self.deployment
-        if not isinstance(d, StationedDeployment):
+        if not isinstance(d, DRIVING):
             return
         if d.drive_goal is not None and now - self._goal_sent_at >= GOAL_PERIOD:
             self._goal_sent_at = now
@@ -548,7 +638,7 @@ class LeadNode(Node):
     def _on_scan(self, msg: LaserScan) -> None:
         self.scans += 1
         now = self._now()
-        if isinstance(self.deployment, StationedDeployment):    # the laser rides on the lead: where it is now
+        if isinstance(self.deployment, DRIVING):    # the laser rides on the lead: where it is now
             self.localizer.laser_pose = self.deployment.scan_pose
         res = self.localizer.detect(msg.ranges, msg.angle_min, msg.angle_max, msg.angle_increment, msg.range_min,
                                     msg.range_max)
@@ -583,6 +673,8 @@ class LeadNode(Node):
         for cmd in self.deployment.tick(now):
             self._send(cmd)
         self._drive_lead(now)
+        if self.moving:
+            self._serve_loader(now)
         self._report()
         if self.deployment.phase == STOPPED and self._stop_seen is not self.deployment:
             self._stop_seen = self.deployment          # once: /lead/resume re-arms the team after it
@@ -694,6 +786,10 @@ class LeadNode(Node):
             arr.markers.append(m)
         if isinstance(d, StationedDeployment):
             arr.markers += self._station_markers(d, stamp)
+        elif isinstance(d, ZoneSequence):
+            arr.markers += self._zone_markers(d, stamp)
+            if isinstance(d.sub, StationedDeployment):
+                arr.markers += self._station_markers(d.sub, stamp)
         arr.markers += self._limiting_markers(stamp)
         self.marker_pub.publish(arr)
 
@@ -723,6 +819,25 @@ class LeadNode(Node):
             a.color.b, a.color.a = 1.0, 1.0
             out.append(a)
         return out
+
+    def _zone_markers(self, d: ZoneSequence, stamp) -> list:
+        """The activity area where it is now (zone time), over the closed lane, labelled with its speed and the shift."""
+        z, lat = d.zone, d.zone.lattice
+        x0, x1 = z.area(self._now() - d.zone_t0)
+        y0, y1 = lat.ys[0], lat.ys[lat.taper - 1]
+        area = Marker(ns="activity_area", id=0, type=Marker.CUBE, action=Marker.ADD)
+        label = Marker(ns="activity_area", id=1, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD)
+        for m in (area, label):
+            m.header.stamp, m.header.frame_id = stamp, topics.MAP_FRAME
+            m.pose = planar_to_pose((x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.0)
+        area.scale.x, area.scale.y, area.scale.z = x1 - x0, abs(y1 - y0), 0.05
+        area.color.r, area.color.g, area.color.b, area.color.a = 1.0, 0.55, 0.0, 0.35
+        label.pose.position.z = 1.5
+        label.scale.z = 0.6
+        label.color.r = label.color.g = label.color.b = label.color.a = 1.0
+        label.text = (f"activity area {z.speed * 60:.2f} m/min; shift {d.k} of {d.shifts}"
+                      + (f" ({d.stage})" if d.stage else ""))
+        return [area, label]
 
     def _limiting_markers(self, stamp) -> list:
         """A ring and a label on the barrel that holds the deployment up (LeadState.limiting_barrel); deleted when none."""

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from rsb_common.lead_motion import profile_time
 
 from .deployment import DONE, EXECUTE, FAILED, IDLE, STOP_FAULTS, STOPPED, dropped_track
-from .stationed_deployment import StationConfig, StationedDeployment
+from .stationed_deployment import StationConfig, StationedDeployment, laser_from_vehicle
 
 WAIT, TO_SHOULDER, LOAD, ACROSS, CARRY, TO_SLOT = "wait", "to shoulder", "load", "across", "carry", "to slot"
 LOADER_TIMEOUT_S = 60.0          # s the loader may take to answer before the sequence fails
@@ -66,7 +66,7 @@ class ZoneSequence:
         self.aboard: int | None = None
         self._phase, self.reason = IDLE, ""
         self.stage, self.k, self.sub, self.shift = None, 0, None, None
-        self.t0 = None
+        self.zone_t0 = None              # the lead's time the zone began (zone time 0)
         self.records: list = []
         lat = zone.lattice
         self.taper_slots = [(0.0, {self.holders[j]: [lat.slot(0, j)] for j in range(lat.taper)})]
@@ -77,7 +77,8 @@ class ZoneSequence:
         self._pose = None                # (time, (x, y, yaw), covariance) of the lead's latest estimate
         self._drive = None               # (sent, took) of the current drive
         self._loader_since = None
-        self._sub_localized = []
+        self._sub_localized = 0          # the current step's self-localizations taken into `localized`
+        self._steps = []                 # every step's StationedDeployment, in order
 
     # -- the Deployment interface -------------------------------------------------------------
     @property
@@ -100,12 +101,63 @@ class ZoneSequence:
         if self.sub is not None and self.stage in (TO_SHOULDER, ACROSS, TO_SLOT):
             return self.sub.scan_pose
         if self._pose is not None:
-            from .stationed_deployment import laser_from_vehicle
             return laser_from_vehicle(self._pose[1], tuple(self.scenario.lead.laser_mount))
         return self.scenario.lead.laser_pose_at(self.scenario.lead.start_x)
 
+    @property
+    def plan(self):
+        """The plan of the current step's station (the lead node publishes it), or None."""
+        return self.sub.plan if self.sub is not None else None
+
+    @property
+    def t0(self):
+        return self.sub.t0 if self.sub is not None else None
+
+    @property
+    def max_deviation(self) -> float:
+        return max([d.max_deviation for d in self._steps] or [0.0])
+
+    @property
+    def final_errors(self) -> dict:
+        """id -> m, each device's fixed final error to where its latest step took it."""
+        out = {}
+        for d in self._steps:
+            out.update(d.final_errors)
+        return out
+
+    @property
+    def guard(self) -> dict:
+        return {}
+
+    @property
+    def guard_changed(self) -> bool:
+        return False
+
+    @guard_changed.setter
+    def guard_changed(self, value: bool) -> None:
+        pass
+
+    def progress(self, now: float) -> dict:
+        out = {i: (0.0, math.nan) for i in self.ids}
+        if self.sub is not None:
+            out.update(self.sub.progress(now))
+        return out
+
+    def limiting(self, now: float) -> tuple[int, str]:
+        """(barrel, why) that holds the zone up now: the current step's, the loader's device, or the next shift."""
+        if self._phase != EXECUTE:
+            return 0, ""
+        if self._pending is not None:
+            return 0, f"shift {self.k}: planning ({self._pending[1]})"
+        if self.stage == WAIT:
+            return 0, f"shift {self.k} due in {self.shift.due_s - (now - self.zone_t0):.0f} s"
+        if self.stage in (LOAD, CARRY):
+            what = "driving to" if self._goal is not None else "loading" if self.stage == LOAD else "setting down"
+            return self.shift.freed, f"shift {self.k}: the lead is {what} device {self.shift.freed}"
+        return self.sub.limiting(now) if self.sub is not None else (0, "")
+
     def start(self, now: float, tracks: dict | None = None) -> None:
-        self._phase, self.t0 = EXECUTE, now
+        self._phase, self.zone_t0 = EXECUTE, now
         self.events.append((now, EXECUTE))
         self._next_shift(now)
 
@@ -155,12 +207,12 @@ class ZoneSequence:
             return
         rec = self.records[-1]
         if op == "load":
-            self.aboard, rec.loaded_s = i, now - self.t0
+            self.aboard, rec.loaded_s = i, now - self.zone_t0
             self.log.append(("info", f"shift {self.k}: device {i} aboard"))
             self._plan(now, ACROSS, self.shift.across)
         else:
             self.tracks[i] = dropped_track(pose[:2], pose[2], now=now, carried=True)
-            self.aboard, rec.dropped_s = None, now - self.t0
+            self.aboard, rec.dropped_s = None, now - self.zone_t0
             self.log.append(("info", f"shift {self.k}: device {i} set down at ({pose[0]:.2f}, {pose[1]:.2f})"))
             self._plan(now, TO_SLOT, {i: self.shift.slot}, dropped=(i,))
 
@@ -172,7 +224,7 @@ class ZoneSequence:
             self._await_plan(now)
             return []
         if self.stage == WAIT:
-            if now - self.t0 >= self.shift.due_s:
+            if now - self.zone_t0 >= self.shift.due_s:
                 self._begin_shift(now)
             return []
         if self.stage in (LOAD, CARRY):
@@ -183,8 +235,8 @@ class ZoneSequence:
         cmds = self.sub.tick(now)
         self.log += self.sub.log
         self.sub.log.clear()
-        self.localized += self.sub.localized[len(self._sub_localized):]
-        self._sub_localized = list(self.sub.localized)
+        self.localized += self.sub.localized[self._sub_localized:]
+        self._sub_localized = len(self.sub.localized)
         if self.sub.phase == DONE:
             self._step_done(now)
         elif self.sub.phase in (FAILED, STOPPED):
@@ -202,7 +254,7 @@ class ZoneSequence:
 
     def _begin_shift(self, now: float) -> None:
         sh, lat, h = self.shift, self.zone.lattice, self.holders
-        self.records.append(ShiftRecord(self.k, sh.due_s, now - self.t0))
+        self.records.append(ShiftRecord(self.k, sh.due_s, now - self.zone_t0))
         self.taper_slots.append((now, {**{i: [lat.slot(self.k - 1, j + 1), lat.slot(self.k, j)]
                                           for j, i in enumerate(h[1:lat.taper])},
                                        h[0]: [], h[lat.taper]: [lat.slot(self.k, lat.taper - 1)]}))
@@ -232,7 +284,8 @@ class ZoneSequence:
             return
         self.sub = StationedDeployment(self.scenario, plan, self.cfg, self.planner_for, self.station,
                                        self.work_area, tracks=self.tracks)
-        self._sub_localized = []
+        self._sub_localized = 0
+        self._steps.append(self.sub)
         if self._pose is not None:
             self.sub.on_lead_pose(*self._pose)
         self.sub.start(now)
@@ -243,11 +296,11 @@ class ZoneSequence:
         if self.stage == TO_SHOULDER:
             self._go(now, LOAD, sh.pickup[0])
         elif self.stage == ACROSS:
-            rec.across_done_s = now - self.t0
+            rec.across_done_s = now - self.zone_t0
             self.taper_slots.append((now, {i: [lat.slot(self.k, j)] for j, i in enumerate(self.holders[1:lat.taper])}))
             self._go(now, CARRY, sh.drop[0])
         else:                                               # TO_SLOT: the shift is done
-            rec.done_s, rec.phase = now - self.t0, DONE
+            rec.done_s, rec.phase = now - self.zone_t0, DONE
             self.holders = sh.holders
             self.log.append(("info", f"shift {self.k} done in {rec.cycle_s:.0f} s"))
             self._next_shift(now)

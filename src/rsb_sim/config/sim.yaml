@@ -14,6 +14,8 @@ sim_node:
     marker_rate: 5.0              # Hz, /sim/markers
     diagnostics_rate: 1.0         # Hz, /diagnostics (achieved real-time factor, clipped commands, faults)
     lead_pose_rate: 10.0          # Hz, /lead/pose: the lead vehicle's own localization (a scenario with a lead block)
+    loader_duration: 5.0          # s of sim time the lead's loader takes to load or set down a barrel (/lead/loader)
+    loader_reach: 3.0             # m from the lead vehicle's centre to the barrel it loads or the spot it sets one down
     lockstep: true                # advance sim time period by period, each once every barrel has sent its wheel
                                   # command (real barrels have a CPU each; a starved process must not miss periods)
     lockstep_period: 0.05         # s, lock-step mode: sim time per step (the barrels' control period)

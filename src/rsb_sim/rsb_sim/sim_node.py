@@ -15,7 +15,9 @@ real_time_factor 0 runs as fast as the barrels keep up.
 
 With a `lead:` block in the scenario the lead is a vehicle on the shoulder (rsb_sim.lead_vehicle): it drives to
 the x of each /lead/goal_pose on its line, the laser rides on it, /lead/pose is its own localization (the seeded
-PoseSource: GNSS noise and odometry drift) and /sim/lead/ground_truth its true pose.
+PoseSource: GNSS noise and odometry drift) and /sim/lead/ground_truth its true pose. Its loader (rsb_sim.loader) serves
+the rsb_msgs/Load action on /lead/loader: a barrel taken aboard rides on the lead (NaN in the ground truth, out of
+the laser's view, no contact or work-area event) until it is set down on the road.
 
 With radio_relay the node is also the radio: the lead sends on /radio/barrel_N/command and the
 node delivers on /barrel_N/command through rsb_sim.radio (injectable loss and delay).
@@ -30,8 +32,10 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from rclpy.action import ActionServer, GoalResponse
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
@@ -49,6 +53,7 @@ from rsb_common.ros_adapter import (
     run_node,
     scenario_from_params,
 )
+from rsb_msgs.action import Load
 from rsb_msgs.msg import BarrelCommand, SimEvent, WheelCommand, WheelState
 from rsb_msgs.srv import InjectFault
 
@@ -56,6 +61,7 @@ from .dynamics import H_BRIDGE_MAX, BarrelPlant, param_defaults, params_from_fla
 from .faults import FaultError, FaultInjector
 from .laser import SCAN_RATE_HZ, LaserParams, scan
 from .lead_vehicle import LeadVehicle, LeadVehicleParams, PoseNoiseParams, PoseSource
+from .loader import LOAD, UNLOAD, Loader, LoaderParams
 from .radio import RadioLink
 from .world_events import WorldMonitor
 
@@ -102,6 +108,12 @@ class SimNode(Node):
             self.pose_source = PoseSource(PoseNoiseParams.from_spec(scenario.lead.pose_noise), seed=scenario.seed)
             self.goals_refused = 0
             self.lead_goal = None                     # x (m, map) of the goal taken last
+        try:
+            self.loader = Loader(LoaderParams(p["loader_duration"], p["loader_reach"]),
+                                 np.random.default_rng([scenario.seed, 1]))
+        except ValueError as exc:
+            raise ParameterInvalid(str(exc)) from None
+        self._load_done = None                        # Future of the loader's job in progress
         self.static_circles, self.static_segments = world_geometry(scenario.world.features)
         self.rng = np.random.default_rng(scenario.seed)
 
@@ -151,6 +163,8 @@ class SimNode(Node):
             self.lead_pose_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_POSE, rel)
             self.lead_truth_pub = self.create_publisher(Odometry, topics.SIM_LEAD_TRUTH, rel)
             self.create_subscription(PoseStamped, topics.LEAD_GOAL_POSE, self._on_lead_goal, rel)
+            self.load_server = ActionServer(self, Load, topics.LEAD_LOADER_ACTION, self._execute_load,
+                                            goal_callback=self._on_load_goal)
         self.create_service(Trigger, topics.SIM_START_SERVICE, self._on_start)
         self.create_service(InjectFault, topics.SIM_FAULT_SERVICE, self._on_inject)
 
@@ -183,7 +197,7 @@ class SimNode(Node):
             "clock_period": 0.01, "scan_rate": 0.0, "wheel_state_rate": 50.0, "ground_truth_rate": 20.0,
             "marker_rate": 5.0, "autostart": True, "laser_noise_std": 0.005, "laser_quantization": 0.01,
             "radio_relay": False, "lockstep": True, "lockstep_period": 0.05, "lockstep_timeout": 2.0, "diagnostics_rate": 1.0,
-            "lead_pose_rate": 10.0,
+            "lead_pose_rate": 10.0, "loader_duration": 5.0, "loader_reach": 3.0,
             **param_defaults(),
         }
         p = declare_params(self, defaults)
@@ -255,6 +269,31 @@ class SimNode(Node):
         self.lead_goal = x
         took = v.drive_to(x - self.pose_source.drift[0])
         self.get_logger().info(f"lead vehicle: driving from x={v.true_pose[0]:.2f} to {x:.2f} m ({took:.1f} s)")
+
+    def _on_load_goal(self, goal) -> GoalResponse:
+        if goal.op not in (Load.Goal.OP_LOAD, Load.Goal.OP_UNLOAD) or goal.barrel_id not in self.ids:
+            self.get_logger().warn(f"{topics.LEAD_LOADER_ACTION}: rejected op {goal.op} of barrel {goal.barrel_id} "
+                                   f"(OP_LOAD or OP_UNLOAD of one of barrels {self.ids})")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    async def _execute_load(self, goal_handle):
+        """One loader job (rsb_sim.loader): refused at once with the reason, or done after loader_duration of sim time."""
+        g = goal_handle.request
+        op, k = (LOAD if g.op == Load.Goal.OP_LOAD else UNLOAD), self.ids.index(g.barrel_id)
+        problem = self.loader.request(self._t(), op, k, (g.drop.x, g.drop.y, g.drop.yaw), self.vehicle.true_pose,
+                                      self.vehicle.arrived, self.plant.pose[k, :2])
+        if problem:
+            self.get_logger().warn(f"loader: cannot {op} barrel {g.barrel_id}: {problem}")
+            goal_handle.abort()
+            return Load.Result(success=False, message=problem)
+        self.get_logger().info(f"loader: {op} barrel {g.barrel_id} ({self.loader.params.duration_s:g} s)")
+        self._load_done = Future()
+        self._load_handle = goal_handle
+        await self._load_done
+        self._load_done = None
+        goal_handle.succeed()
+        return Load.Result(success=True, message=f"barrel {g.barrel_id} {'aboard' if op == LOAD else 'set down'}")
 
     def _on_inject(self, request, response):
         pose = (request.pose.x, request.pose.y, request.pose.yaw)
@@ -359,8 +398,19 @@ class SimNode(Node):
                 self.cmd_pubs[i].publish(raw)
         for text in self.faults.tick(t):
             self._event(SimEvent.FAULT_CLEARED, [], f"{text}: ended")
-        for kind, ids, detail in self.world.update(self.plant.pose):
+        if self.vehicle is not None and self.loader.job is not None:
+            if self.loader.poll(t, self.plant.displace) is not None:
+                self._load_done.set_result(True)
+            elif self.step_count % round(1.0 / self.dt) < self.clock_steps:     # about 1 Hz
+                self._load_handle.publish_feedback(Load.Feedback(remaining=self.loader.remaining(t)))
+        for kind, ids, detail in self.world.update(self.plant.pose, self._on_road()):
             self._event(kind, ids, detail)
+
+    def _on_road(self):
+        """Per barrel: on the road (not riding on the lead), or None when every one is."""
+        if self.vehicle is None or not self.loader.aboard:
+            return None
+        return np.array([k not in self.loader.aboard for k in range(len(self.ids))])
 
     def _event(self, kind: int, ids, detail: str) -> None:
         ev = SimEvent(kind=kind, barrel_ids=sorted(int(i) for i in ids), detail=detail)
@@ -433,6 +483,9 @@ class SimNode(Node):
             self.wheel_pubs[k].publish(m)
 
     def _pose_msg(self, k: int) -> Pose:
+        """Barrel k's true pose; NaN while it rides on the lead (not on the road)."""
+        if self.vehicle is not None and k in self.loader.aboard:
+            return planar_to_pose(math.nan, math.nan, 0.0)
         return planar_to_pose(*self.plant.pose[k])
 
     def _publish_ground_truth(self, t: float) -> None:
@@ -474,7 +527,10 @@ class SimNode(Node):
             m.header.stamp, m.header.frame_id = stamp, topics.MAP_FRAME
             m.ns, m.id, m.type, m.action = "barrels", i, Marker.CYLINDER, Marker.ADD
             m.pose = self._pose_msg(k)
-            m.pose.position.z = 0.65
+            if not math.isfinite(m.pose.position.x):     # aboard the lead: drawn on it
+                m.pose = planar_to_pose(*self.vehicle.true_pose)
+                m.pose.position.z = 1.0
+            m.pose.position.z += 0.65
             m.scale.x = m.scale.y = 2 * self.barrel_radius
             m.scale.z = 1.3                                # drum about 130 cm high (thesis 1.2)
             m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.45, 0.0, 1.0

@@ -21,11 +21,13 @@ class WorldMonitor:
         self.inside = np.ones(n, bool)
         self.contacts = 0
 
-    def update(self, poses) -> list[tuple[int, list[int], str]]:
-        """Compare with the previous call; return (kind, barrel ids, detail) for every change."""
+    def update(self, poses, on_road=None) -> list[tuple[int, list[int], str]]:
+        """Compare with the previous call; return (kind, barrel ids, detail) for every change. on_road: per barrel,
+        False for one that is not on the road (aboard the lead): it touches nothing and stays inside."""
         xy = np.asarray(poses, dtype=float)[:, :2]
+        road = np.ones(len(xy), bool) if on_road is None else np.asarray(on_road, bool)
         d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)
-        touching = np.triu(d < self.contact_distance, 1)
+        touching = np.triu((d < self.contact_distance) & road[:, None] & road[None, :], 1)
         events = []
         for i, j in zip(*np.nonzero(touching & ~self.touching), strict=False):
             self.contacts += 1
@@ -36,7 +38,7 @@ class WorldMonitor:
             events.append((SimEvent.CONTACT_END, [self.ids[i], self.ids[j]],
                            f"barrels {self.ids[i]} and {self.ids[j]} separated ({d[i, j]:.3f} m)"))
         self.touching = touching
-        inside = points_in_polygon(xy, self.area)
+        inside = points_in_polygon(xy, self.area) | ~road
         for k in np.nonzero(self.inside & ~inside)[0]:
             events.append((SimEvent.LEFT_WORK_AREA, [self.ids[k]],
                            f"barrel {self.ids[k]} left the work area at ({xy[k, 0]:.2f}, {xy[k, 1]:.2f})"))

@@ -179,14 +179,6 @@ class Scenario:
     moving_zone: MovingZone | None = None  # only with a lane closure
     source: str = field(default="<string>", compare=False)
 
-    def graph_problem(self) -> str | None:
-        """Why the node graph cannot run this scenario yet, or None: a moving work zone (goal.moving_zone) runs in
-        process (`rsb campaign`, rsb_experiments.moving_zone), not yet through the lead node and the simulator."""
-        if self.moving_zone is None:
-            return None
-        return (f"{self.source}: goal.moving_zone (a work zone that moves with the crew) is not run by the node "
-                f"graph yet; run it in process: scripts/rsb campaign --scenario {self.source}")
-
     def barrel_ids(self) -> list[int]:
         return sorted(barrel.id for barrel in self.barrels)
 
