@@ -29,7 +29,7 @@ from rsb_lead.stationed_deployment import StationConfig
 from rsb_lead.zone_sequence import ZoneSequence
 from rsb_sim.dynamics import OdometryErrors, PlantParams
 from rsb_sim.lead_vehicle import LeadVehicle, LeadVehicleParams, PoseNoiseParams, PoseSource
-from rsb_sim.loader import DROP_JITTER_M, DROP_YAW_JITTER, LOAD, Loader, LoaderParams
+from rsb_sim.loader import ABOARD_Y, DROP_JITTER_M, DROP_YAW_JITTER, Loader, LoaderParams
 
 from .field_test import lead_period
 from .harness import Harness
@@ -96,7 +96,6 @@ def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams
     t0 = h.t
     cap = zone.due_s(shifts + 1) + 600.0
     base = Loader(loader or LoaderParams(), rng)
-    aboard = {}                                  # id -> (loaded, dropped) sim times
     w.sd_pose(seq)
     seq.start(h.t)
     while seq.phase not in (DONE, FAILED, STOPPED):
@@ -114,10 +113,7 @@ def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams
                                    h.plant.pose[index[i], :2])
             if problem:
                 seq.on_loader(h.t, False, problem)
-        job = base.poll(h.t, h.plant.displace)
-        if job is not None:
-            i = ids[job.index]
-            aboard[i] = (h.t, math.inf) if job.op == LOAD else (aboard[i][0], h.t)
+        if base.poll(h.t, h.plant.displace) is not None:
             seq.on_loader(h.t, True)
         loc.laser_pose = seq.scan_pose
         lead_period(h, seq, ctls, ids, w.seq, vehicle.laser_pose, w.lp, loc, w.circles_w, w.segments, w.radius, rng)
@@ -130,7 +126,7 @@ def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams
                        for r in seq.records)
     if seq.phase == DONE:
         w.idle(t0 + zone.due_s(shifts + 1))      # the last shift's whole period: the cover shrinks until the next
-    _figures(result, w, zone, ids, index, seq, aboard, t0, tolerance)
+    _figures(result, w, zone, ids, index, seq, t0, tolerance)
     return result
 
 
@@ -146,14 +142,12 @@ def _plan_now(scenario):
     return plan_for
 
 
-def _figures(result: ZoneResult, w: _World, zone, ids, index, seq, aboard: dict, t0: float,
+def _figures(result: ZoneResult, w: _World, zone, ids, index, seq, t0: float,
              tolerance: float) -> None:
     lat = zone.lattice
     times = np.asarray(w.times)
     xy = np.asarray(w.truth)                                   # (T, N, 2)
-    on_road = np.ones(xy.shape[:2], bool)
-    for i, (a, b) in aboard.items():              # the devices that rode on the lead
-        on_road[(times >= a) & (times < b), index[i]] = False
+    on_road = xy[:, :, 1] < ABOARD_Y / 2                      # (T, N): a device aboard rides at ABOARD_Y
     result.zone_s = float(times[-1] - t0) if len(times) else 0.0
     positions = {i: np.where(on_road[:, index[i], None], xy[:, index[i]], np.nan) for i in ids}
     # separation, contacts and work-area exits of the devices on the road (NaN: aboard), as the field test counts them
