@@ -28,8 +28,10 @@ def test_a_moving_zone_advances_one_shift_through_the_graph(tmp_path):
     sc = load_scenario(SCENARIO)
     zone = plan_moving_zone(sc, closure_targets(sc, {b.id: tuple(b.pose) for b in sc.barrels}))
     freed = zone.shift(1, zone.holders).freed
+    # the shift is about 370 s of sim time; its call may take 4x that in wall time, as the highway test allows its
+    # retrieval (235 s in 900 s): on a loaded machine the lock-step graph runs at 0.4x real time
     f, bag = deploy_then_analyze(tmp_path, SCENARIO, "--fleet", then=("advance", "--shifts", "1"), duration=1500,
-                                  then_timeout=900)
+                                  then_timeout=1500)
     assert f["phase"] == "done" and f["placed"] == 20, f
     z = f["moving_zone"]
     assert z["phase"] == "done", z
