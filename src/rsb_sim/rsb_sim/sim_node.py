@@ -113,7 +113,7 @@ class SimNode(Node):
                                  np.random.default_rng([scenario.seed, 1]))
         except ValueError as exc:
             raise ParameterInvalid(str(exc)) from None
-        self._load_done = None                        # Future of the loader's job in progress
+        self._load_done = self._load_handle = None    # Future and goal handle of the loader's job in progress
         self.static_circles, self.static_segments = world_geometry(scenario.world.features)
         self.rng = np.random.default_rng(scenario.seed)
 
@@ -398,7 +398,7 @@ class SimNode(Node):
                 self.cmd_pubs[i].publish(raw)
         for text in self.faults.tick(t):
             self._event(SimEvent.FAULT_CLEARED, [], f"{text}: ended")
-        if self.vehicle is not None and self.loader.job is not None:
+        if self.loader.job is not None:                 # only a lead vehicle serves the loader
             if self.loader.poll(t, self.plant.displace) is not None:
                 self._load_done.set_result(True)
             elif self.step_count % round(1.0 / self.dt) < self.clock_steps:     # about 1 Hz
@@ -408,7 +408,7 @@ class SimNode(Node):
 
     def _on_road(self):
         """Per barrel: on the road (not riding on the lead), or None when every one is."""
-        if self.vehicle is None or not self.loader.aboard:
+        if not self.loader.aboard:
             return None
         return np.array([k not in self.loader.aboard for k in range(len(self.ids))])
 
@@ -484,7 +484,7 @@ class SimNode(Node):
 
     def _pose_msg(self, k: int) -> Pose:
         """Barrel k's true pose; NaN while it rides on the lead (not on the road)."""
-        if self.vehicle is not None and k in self.loader.aboard:
+        if k in self.loader.aboard:
             return planar_to_pose(math.nan, math.nan, 0.0)
         return planar_to_pose(*self.plant.pose[k])
 
@@ -526,11 +526,9 @@ class SimNode(Node):
             m = Marker()
             m.header.stamp, m.header.frame_id = stamp, topics.MAP_FRAME
             m.ns, m.id, m.type, m.action = "barrels", i, Marker.CYLINDER, Marker.ADD
-            m.pose = self._pose_msg(k)
-            if not math.isfinite(m.pose.position.x):     # aboard the lead: drawn on it
-                m.pose = planar_to_pose(*self.vehicle.true_pose)
-                m.pose.position.z = 1.0
-            m.pose.position.z += 0.65
+            aboard = k in self.loader.aboard                  # drawn on the lead, 1 m up
+            m.pose = planar_to_pose(*(self.vehicle.true_pose if aboard else self.plant.pose[k]))
+            m.pose.position.z = 0.65 + (1.0 if aboard else 0.0)
             m.scale.x = m.scale.y = 2 * self.barrel_radius
             m.scale.z = 1.3                                # drum about 130 cm high (thesis 1.2)
             m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.45, 0.0, 1.0
