@@ -145,27 +145,38 @@ class _World:
     def sd_pose(self, sd) -> None:
         sd.on_lead_pose(self.h.t, self.source.measure(self.vehicle.true_pose), self.source.covariance)
 
-    def run(self, sd) -> tuple:
-        """Run a StationedDeployment to its end; per station (m, the lead's own position error; landmarks used)."""
+    def run(self, sd, serve=None, cap_s: float | None = None) -> tuple:
+        """Run a sequence with the Deployment's interface (a StationedDeployment, a ZoneSequence) to its end, the base
+        steered on its own estimate; per localization of the lead (m, its own position error; landmarks used).
+        serve(t): called every period before the lead's (the base's loader). cap_s: the sequence is stopped after this
+        long; without it, each station of a StationedDeployment after its drive and STEP_TIMEOUT_S."""
         h, vehicle, source = self.h, self.vehicle, self.source
         loc = Localizer(sd.scan_pose, DetectorParams(radius=self.radius))
         lead_errors = []
         self.sd_pose(sd)
         sd.start(h.t)
-        station_began, k = h.t, sd.k
+        began = station_began = h.t
+        k = sd.k
         while sd.phase not in (DONE, FAILED, STOPPED):
-            if sd.k != k:
-                station_began, k = h.t, sd.k
-            limit = STEP_TIMEOUT_S + (sd.step.drive_s if sd.step is not None else 0.0)
-            if h.t - station_began > limit:
-                sd.stop(h.t, f"station {sd.k + 1} not done within {limit:.0f} s (its drive and {STEP_TIMEOUT_S:g} s)")
-                break
+            if cap_s is not None:
+                if h.t - began > cap_s:
+                    sd.stop(h.t, f"not ended within {cap_s:.0f} s")
+                    break
+            else:
+                if sd.k != k:
+                    station_began, k = h.t, sd.k
+                limit = STEP_TIMEOUT_S + (sd.step.drive_s if sd.step is not None else 0.0)
+                if h.t - station_began > limit:
+                    sd.stop(h.t, f"station {sd.k + 1} not done within {limit:.0f} s (its drive and {STEP_TIMEOUT_S:g} s)")
+                    break
             goal = sd.drive_goal
             if goal is not None and vehicle.arrived:
                 # the base steers on its own estimate: it stops where the pose source reads the goal
                 target = goal - source.drift[0]
                 if abs(target - vehicle.true_pose[0]) > 1e-3:
                     vehicle.drive_to(target)
+            if serve is not None:
+                serve(h.t)
             loc.laser_pose = sd.scan_pose
             lead_period(h, sd, self.ctls, self.ids, self.seq, vehicle.laser_pose, self.lp, loc, self.circles_w,
                         self.segments, self.radius, self.rng)

@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsb_barrel.local_controller import ControllerConfig, LocalController
-from rsb_lead.deployment import DONE, FAILED, STOPPED, DeployConfig, dropped_track
+from rsb_lead.deployment import DONE, DeployConfig, dropped_track
 from rsb_lead.field_metrics import field_figures
-from rsb_lead.localization import DetectorParams, Localizer
 from rsb_lead.moving_zone import plan_moving_zone, taper_out_time
 from rsb_lead.station_plan import closure_targets, plan_moves
 from rsb_lead.stationed_deployment import StationConfig
@@ -31,7 +30,6 @@ from rsb_sim.dynamics import OdometryErrors, PlantParams
 from rsb_sim.lead_vehicle import LeadVehicle, LeadVehicleParams, PoseNoiseParams, PoseSource
 from rsb_sim.loader import ABOARD_Y, DROP_JITTER_M, DROP_YAW_JITTER, Loader, LoaderParams
 
-from .field_test import lead_period
 from .harness import Harness
 from .highway import _World, planner_now
 
@@ -92,33 +90,19 @@ def run_moving_zone(scenario, seed: int = 0, shifts: int = 2, plant: PlantParams
     seq = ZoneSequence(scenario, zone, deploy, planner_now(scenario, time_law=deploy.time_law), _plan_now(scenario),
                        tracks, shifts, station, scenario.world.work_area)
     h, vehicle = w.h, w.vehicle
-    loc = Localizer(seq.scan_pose, DetectorParams(radius=w.radius))
     t0 = h.t
-    cap = zone.due_s(shifts + 1) + 600.0
     base = Loader(loader or LoaderParams(), rng)
-    w.sd_pose(seq)
-    seq.start(h.t)
-    while seq.phase not in (DONE, FAILED, STOPPED):
-        if h.t - t0 > cap:
-            seq.stop(h.t, f"the moving zone did not end within {cap:.0f} s")
-            break
-        goal = seq.drive_goal
-        if goal is not None and vehicle.arrived:
-            target = goal - w.source.drift[0]           # the base steers on its own estimate
-            if abs(target - vehicle.true_pose[0]) > 1e-3:
-                vehicle.drive_to(target)
+
+    def serve(t: float) -> None:
+        """The base's loader: the sequence's request taken (or refused at once with the reason), and its end."""
         if seq.loader is not None and base.job is None:
             op, i, drop = seq.loader
-            problem = base.request(h.t, op, index[i], drop, vehicle.true_pose, vehicle.arrived,
-                                   h.plant.pose[index[i], :2])
+            problem = base.request(t, op, index[i], drop, vehicle.true_pose, vehicle.arrived, h.plant.pose[index[i], :2])
             if problem:
-                seq.on_loader(h.t, False, problem)
-        if base.poll(h.t, h.plant.displace) is not None:
-            seq.on_loader(h.t, True)
-        loc.laser_pose = seq.scan_pose
-        lead_period(h, seq, ctls, ids, w.seq, vehicle.laser_pose, w.lp, loc, w.circles_w, w.segments, w.radius, rng)
-        if w.advance():
-            w.sd_pose(seq)
+                seq.on_loader(t, False, problem)
+        if base.poll(t, h.plant.displace) is not None:
+            seq.on_loader(t, True)
+    w.run(seq, serve, cap_s=zone.due_s(shifts + 1) + 600.0)
     result = ZoneResult(seq.phase, seq.reason, list(seq.records), period_s=zone.period_s,
                         spacing_m=zone.lattice.spacing)
     result.moved = sum((1 if not math.isnan(r.loaded_s) else 0) + (len(zone.lattice.ys[:zone.lattice.taper]) - 1
