@@ -67,6 +67,20 @@ class StationConfig:
             raise ValueError("StationConfig: " + "; ".join(bad))
 
 
+ON_THE_WAY, ARRIVED, LATE = "on the way", "arrived", "late"
+
+
+def arrival(cfg: StationConfig, now: float, sent: float, took: float, pose, goal_x: float) -> str:
+    """Where a drive of the lead's base to vehicle x goal_x stands (sent at `sent`, its profile time `took`): ARRIVED
+    once the profile time and arrive_margin_s have passed and a pose estimate (time, (x, y, yaw), ...) under 1 s old
+    lies within arrive_tolerance of it; LATE after drive_timeout_s more without that; else ON_THE_WAY."""
+    if now < sent + took + cfg.arrive_margin_s:
+        return ON_THE_WAY
+    if pose is not None and now - pose[0] < 1.0 and abs(pose[1][0] - goal_x) <= cfg.arrive_tolerance:
+        return ARRIVED
+    return LATE if now > sent + took + cfg.drive_timeout_s else ON_THE_WAY
+
+
 def laser_from_vehicle(vehicle_pose, mount) -> tuple:
     """The laser's map pose from the vehicle's pose and the laser's mount (x, y, yaw) in the vehicle frame."""
     x, y, yaw = to_map_frame(tuple(vehicle_pose), [tuple(mount)])[0]
@@ -338,17 +352,14 @@ class StationedDeployment:
                 return
             else:
                 return
-        if now < sent + took + c.arrive_margin_s:
-            return
-        near = self._pose is not None and now - self._pose[0] < 1.0 and \
-            abs(self._pose[1][0] - self.drive_goal) <= c.arrive_tolerance
-        if near:
+        where = arrival(c, now, sent, took, self._pose, self.drive_goal)
+        if where == ARRIVED:
             self.stage, self.drive_goal = SETTLE, None
             self._samples, self._settle_scans, self._settle_since = [], [], now
-        elif now > sent + took + c.drive_timeout_s:
-            where = f"at x = {self._pose[1][0]:.1f} m" if self._pose is not None else "with no pose estimate"
+        elif where == LATE:
+            at = f"at x = {self._pose[1][0]:.1f} m" if self._pose is not None else "with no pose estimate"
             self._fail(now, f"the lead did not reach station {self.k + 1} (x = {self.step.vehicle_x:.1f} m): it is "
-                            f"{where} {now - sent:.0f} s after it set off")
+                            f"{at} {now - sent:.0f} s after it set off")
 
     def _settle(self, now: float) -> None:
         if now - self._settle_since < self.station_cfg.settle_s or len(self._samples) < 3:

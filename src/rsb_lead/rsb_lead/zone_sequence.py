@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from rsb_common.lead_motion import profile_time
 
 from .deployment import DONE, EXECUTE, FAILED, IDLE, STOP_FAULTS, STOPPED, dropped_track
-from .stationed_deployment import StationConfig, StationedDeployment, laser_from_vehicle
+from .stationed_deployment import ARRIVED, LATE, StationConfig, StationedDeployment, arrival, laser_from_vehicle
 
 WAIT, TO_SHOULDER, LOAD, ACROSS, CARRY, TO_SLOT = "wait", "to shoulder", "load", "across", "carry", "to slot"
 LOADER_TIMEOUT_S = 60.0          # s the loader may take to answer before the sequence fails
@@ -315,14 +315,10 @@ class ZoneSequence:
     def _drive_and_load(self, now: float) -> None:
         c = self.station or StationConfig()
         if self._goal is not None:
-            sent, took = self._drive
-            if now < sent + took + c.arrive_margin_s:
-                return
-            near = self._pose is not None and now - self._pose[0] < 1.0 and \
-                abs(self._pose[1][0] - self._goal) <= c.arrive_tolerance
-            if not near:
-                if now > sent + took + c.drive_timeout_s:
-                    self._end(now, FAILED, f"shift {self.k}: the lead did not reach x = {self._goal:.1f} m")
+            where = arrival(c, now, *self._drive, self._pose, self._goal)
+            if where == LATE:
+                self._end(now, FAILED, f"shift {self.k}: the lead did not reach x = {self._goal:.1f} m")
+            if where != ARRIVED:
                 return
             self._goal = None
             sh = self.shift
