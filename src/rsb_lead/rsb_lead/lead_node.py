@@ -177,10 +177,10 @@ class LeadNode(Node):
                                                        qos_profile("latched"))
             self.create_subscription(PoseWithCovarianceStamped, topics.LEAD_POSE, self._on_lead_pose, rel)
             self.loader_client = ActionClient(self, Load, topics.LEAD_LOADER_ACTION)
-        self._loading = None             # [the ZoneSequence's loader request, future of its goal, then of its result]
+        self._loading = None             # [the ZoneSequence that asked, future of its Load goal, then of its result]
         self.create_service(Trigger, topics.LEAD_STOP_SERVICE, self._on_stop)
         self.create_service(Trigger, topics.LEAD_RESUME_SERVICE, self._on_resume)
-        self._starting = None            # (future of the goal check in the worker, targets, what) until it answers
+        self._starting = None            # (future of the goal check in the worker, targets (a zone: its shifts), what)
         self._goal = None                # the Deploy goal in progress (ServerGoalHandle), None when idle
         self.deploy_server = ActionServer(self, Deploy, topics.LEAD_DEPLOY_ACTION, self._execute_goal,
                                           goal_callback=self._on_goal, cancel_callback=self._on_cancel)
