@@ -102,7 +102,34 @@ def mean_pose(poses) -> tuple:
             float(math.atan2(np.sin(a[:, 2]).mean(), np.cos(a[:, 2]).mean())))
 
 
-class StationedDeployment:
+class SubSequence:
+    """A sequence of sub-deployments with the Deployment's interface (issue 13): what it reports is its steps'."""
+    sub = None                            # the current step's deployment
+    _steps: list                          # every step's deployment so far, in order (the current one last)
+
+    @property
+    def plan(self):
+        """The plan of the current step (the lead node publishes it), or None."""
+        return self.sub.plan if self.sub is not None else None
+
+    @property
+    def t0(self):
+        return self.sub.t0 if self.sub is not None else None
+
+    @property
+    def max_deviation(self) -> float:
+        return max([d.max_deviation for d in self._steps] or [0.0])
+
+    @property
+    def final_errors(self) -> dict:
+        """id -> m, each device's fixed final error to where its latest step took it."""
+        out = {}
+        for d in self._steps:
+            out.update(d.final_errors)
+        return out
+
+
+class StationedDeployment(SubSequence):
     def __init__(self, scenario, plan, cfg: DeployConfig, planner_for, station: StationConfig | None = None,
                  work_area=None, tracks: dict | None = None):
         """plan: station_plan.StationedPlan of the scenario (it has a lead block); planner_for(laser_pose, targets,
@@ -131,7 +158,7 @@ class StationedDeployment:
         self.goals = {i: tuple(plan.starts[i][:2]) if plan.retrieve else tuple(plan.targets[i]) for i in self.ids}
         self._phase, self.reason = IDLE, ""
         self.stage, self.k, self.sub = None, -1, None
-        self.done_subs = []
+        self._steps = []
         self.log, self.events = [], []
         self.drive_goal = None            # x (m, map) the lead's base drives to; None when it stands
         self._goal_sent = None            # (time, expected drive s) of the current drive
@@ -156,27 +183,8 @@ class StationedDeployment:
         return EXECUTE                                 # driving, settling, or between stations
 
     @property
-    def plan(self):
-        return self.sub.plan if self.sub is not None else None
-
-    @property
-    def t0(self):
-        return self.sub.t0 if self.sub is not None else None
-
-    @property
     def samples(self):
         return self.sub.samples if self.sub is not None else None
-
-    @property
-    def max_deviation(self) -> float:
-        return max([d.max_deviation for d in self._subs()] or [0.0])
-
-    @property
-    def final_errors(self) -> dict:
-        out = {}
-        for d in self._subs():
-            out.update(d.final_errors)
-        return out
 
     @property
     def guard(self) -> dict:
@@ -194,9 +202,6 @@ class StationedDeployment:
     @property
     def places(self):
         return self.sub.places if self.sub is not None and self._phase == DONE else None
-
-    def _subs(self) -> list:
-        return self.done_subs + ([self.sub] if self.sub is not None and self.sub not in self.done_subs else [])
 
     @property
     def step(self):
@@ -271,7 +276,7 @@ class StationedDeployment:
 
     def progress(self, now: float) -> dict:
         out = {i: (0.0, math.nan) for i in self.ids}
-        for d in self._subs():
+        for d in self._steps:
             out.update(d.progress(now))
         return out
 
@@ -304,7 +309,6 @@ class StationedDeployment:
                 self._phase = DONE
                 self.events.append((now, DONE))
             else:
-                self.done_subs.append(self.sub)
                 self._next_station(now)
         elif self.sub.phase in (FAILED, STOPPED):
             reason = f"station {self.k + 1}: {self.sub.reason}"
@@ -400,5 +404,6 @@ class StationedDeployment:
         standing = {i: tr.fix for i, tr in self.tracks.items() if i not in targets and tr.fix is not None}
         self.sub = Deployment(list(st.barrels), self.cfg, self.planner_for(self.laser_pose, targets, standing),
                               self.work_area)
+        self._steps.append(self.sub)
         self.sub.start(now, {i: self.tracks[i] for i in st.barrels})
         self.stage = DEPLOY

@@ -24,7 +24,15 @@ from dataclasses import dataclass
 from rsb_common.lead_motion import profile_time
 
 from .deployment import DONE, EXECUTE, FAILED, IDLE, STOP_FAULTS, STOPPED, dropped_track
-from .stationed_deployment import ARRIVED, LATE, StationConfig, StationedDeployment, arrival, laser_from_vehicle
+from .stationed_deployment import (
+    ARRIVED,
+    LATE,
+    StationConfig,
+    StationedDeployment,
+    SubSequence,
+    arrival,
+    laser_from_vehicle,
+)
 
 WAIT, TO_SHOULDER, LOAD, ACROSS, CARRY, TO_SLOT = "wait", "to shoulder", "load", "across", "carry", "to slot"
 LOADER_TIMEOUT_S = 60.0          # s the loader may take to answer before the sequence fails
@@ -47,7 +55,7 @@ class ShiftRecord:
         return self.done_s - self.began_s
 
 
-class ZoneSequence:
+class ZoneSequence(SubSequence):
     def __init__(self, scenario, zone, cfg, planner_for, plan_for, tracks: dict, shifts: int,
                  station: StationConfig | None = None, work_area=None):
         """zone: moving_zone.MovingZonePlan; planner_for: each station's planner (StationedDeployment's);
@@ -103,27 +111,6 @@ class ZoneSequence:
         if self._pose is not None:
             return laser_from_vehicle(self._pose[1], tuple(self.scenario.lead.laser_mount))
         return self.scenario.lead.laser_pose_at(self.scenario.lead.start_x)
-
-    @property
-    def plan(self):
-        """The plan of the current step's station (the lead node publishes it), or None."""
-        return self.sub.plan if self.sub is not None else None
-
-    @property
-    def t0(self):
-        return self.sub.t0 if self.sub is not None else None
-
-    @property
-    def max_deviation(self) -> float:
-        return max([d.max_deviation for d in self._steps] or [0.0])
-
-    @property
-    def final_errors(self) -> dict:
-        """id -> m, each device's fixed final error to where its latest step took it."""
-        out = {}
-        for d in self._steps:
-            out.update(d.final_errors)
-        return out
 
     @property
     def guard(self) -> dict:
