@@ -27,6 +27,7 @@ import numpy as np
 from rsb_barrel.local_controller import ControllerConfig, LocalController
 from rsb_common.raycast import world_geometry
 from rsb_lead.deployment import DONE, FAILED, STOPPED, DeployConfig
+from rsb_lead.drive_through import DriveThroughDeployment
 from rsb_lead.field_metrics import field_figures
 from rsb_lead.localization import DetectorParams, Localizer
 from rsb_lead.station_plan import plan_step, plan_with_stations
@@ -91,10 +92,11 @@ def planner_now(scenario, **config):
 
 def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), errors: OdometryErrors = OdometryErrors(),
                 deploy: DeployConfig = DeployConfig(), controller=ControllerConfig,
-                station: StationConfig | None = None, retrieve: bool = False) -> HighwayResult:
+                station: StationConfig | None = None, retrieve: bool = False, mode: str = "stop") -> HighwayResult:
     """Deploy the scenario's closure (it has a lead block) station by station in process; retrieve: then collect it,
-    the stations in reverse, each barrel back to its drop spot (from the deployment's tracks)."""
-    plan = plan_with_stations(scenario)
+    the stations in reverse, each barrel back to its drop spot (from the deployment's tracks). mode "drive": the
+    lead drives through and stops only where it must (drive_through.DriveThroughDeployment)."""
+    plan = plan_with_stations(scenario, mode=mode)
     if not plan.report["ok"]:
         raise ValueError(f"{scenario.source}: the stationed plan is invalid: {'; '.join(plan.report['problems'])}")
     ids, lead = scenario.barrel_ids(), scenario.lead
@@ -107,7 +109,10 @@ def run_highway(scenario, seed: int = 0, plant: PlantParams = PlantParams(), err
                LeadVehicle(LeadVehicleParams.from_spec(lead), lead.start_pose),
                PoseSource(PoseNoiseParams.from_spec(lead.pose_noise), seed=rng))
     planner_for = planner_now(scenario, time_law=deploy.time_law)
-    sd = StationedDeployment(scenario, plan, deploy, planner_for, station, scenario.world.work_area)
+    if mode == "drive":
+        sd = DriveThroughDeployment(scenario, plan, deploy, planner_for, scenario.world.work_area)
+    else:
+        sd = StationedDeployment(scenario, plan, deploy, planner_for, station, scenario.world.work_area)
     lead_errors = w.run(sd)
     figs = w.figures(plan.targets)
     result = HighwayResult(sd.phase, sd.reason, w.h.t, len(plan.steps), figs["final_error_m"],
@@ -143,7 +148,9 @@ class _World:
         self.periods = 0
 
     def sd_pose(self, sd) -> None:
-        sd.on_lead_pose(self.h.t, self.source.measure(self.vehicle.true_pose), self.source.covariance)
+        pose = self.source.measure(self.vehicle.true_pose)
+        twist = (self.source.measure_twist(self.vehicle.speed, 0.0), self.source.twist_variances)
+        sd.on_lead_pose(self.h.t, pose, self.source.covariance, twist)
 
     def run(self, sd, serve=None, cap_s: float | None = None) -> tuple:
         """Run a sequence with the Deployment's interface (a StationedDeployment, a ZoneSequence) to its end, the base
@@ -156,7 +163,7 @@ class _World:
         self.sd_pose(sd)
         sd.start(h.t)
         began = station_began = h.t
-        k = sd.k
+        k, sent_goal = sd.k, None
         while sd.phase not in (DONE, FAILED, STOPPED):
             if cap_s is not None:
                 if h.t - began > cap_s:
@@ -170,14 +177,18 @@ class _World:
                     sd.stop(h.t, f"station {sd.k + 1} not done within {limit:.0f} s (its drive and {STEP_TIMEOUT_S:g} s)")
                     break
             goal = sd.drive_goal
-            if goal is not None and vehicle.arrived:
+            if goal is not None:
                 # the base steers on its own estimate: it stops where the pose source reads the goal
                 target = goal - source.drift[0]
-                if abs(target - vehicle.true_pose[0]) > 1e-3:
-                    vehicle.drive_to(target)
+                if vehicle.arrived:
+                    if abs(target - vehicle.true_pose[0]) > 1e-3:
+                        vehicle.drive_to(target)
+                elif goal != sent_goal:          # a lead that drives through moves its goal on while it drives
+                    vehicle.retarget(target)
+                sent_goal = goal
             if serve is not None:
                 serve(h.t)
-            loc.laser_pose = sd.scan_pose
+            loc.laser_pose = sd.scan_pose_at(h.t)
             lead_period(h, sd, self.ctls, self.ids, self.seq, vehicle.laser_pose, self.lp, loc, self.circles_w,
                         self.segments, self.radius, self.rng)
             if len(sd.localized) > len(lead_errors):

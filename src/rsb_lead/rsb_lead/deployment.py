@@ -63,6 +63,8 @@ class DeployConfig:
     max_corrections: int = 3
     correction_duration: float = 4.0  # s per correction move
     settle: float = 1.0               # s after the last period before the first correction fix
+    rest_average: bool = False        # corrections judge a barrel by the mean of its fixes over the settle (else
+                                      # its latest): a lead that reads scans while it drives (drive_through)
     tangent_waypoints: bool = True    # MOVEs impose the path's heading at the waypoint (order-3 local path)
     time_law: int = time_law.TRAPEZOID  # in every command; the same as the plan's (PlannerConfig.time_law)
     guard: fg.GuardConfig = fg.GuardConfig()   # after done: tolerance, search radius, re-placements
@@ -127,6 +129,8 @@ class Deployment:
         self._period_sent = -1
         self._corrections = 0
         self._next_correction = None
+        self._rest_since = math.inf       # from then on the barrels stand for a correction's check (rest_average)
+        self._rest = {}                   # id -> [(x, y)] its fixes since then
         self._pending_plan = None
         self._detections = []
         self._scan_time = -math.inf
@@ -213,6 +217,9 @@ class Deployment:
                                   odom_xy=tr.odom_at_fix[:2] if tr.odom_at_fix is not None else None)
             elif tr.heading.heading is not None:       # follow the odometry's rotation only, restart the chord
                 tr.heading.reanchor((d.x, d.y), yaw)
+        if self.cfg.rest_average and now >= self._rest_since:
+            for i in assoc.matches:
+                self._rest.setdefault(i, []).append(self.tracks[i].fix)
         if self.phase == EXECUTE:
             # A barrel that stopped or veered (a motor cut, a frozen wheel) falls out of the gate around its
             # prediction while it stands where it was last seen: take the unclaimed detection there, so the
@@ -399,6 +406,7 @@ class Deployment:
         k = int(math.floor((now - self.t0) / self.cfg.period + 1e-9))
         periods = max(b.completion_periods for b in plan.barrels.values())
         if k >= periods:
+            self._rest_at(self.t0 + periods * self.cfg.period)
             if now - self.t0 >= periods * self.cfg.period + self.cfg.settle:
                 self._enter(CORRECT, now)
                 self._next_correction = now
@@ -431,8 +439,8 @@ class Deployment:
     def _correct(self, now: float) -> list:
         if now < self._next_correction or self._scan_time < now - 0.5:
             return []
-        errors = {i: math.hypot(*(np.subtract(self.tracks[i].fix, self.plan.targets.get(i, self.tracks[i].fix))))
-                  for i in self.ids}
+        fixes = {i: self._rest_fix(i) for i in self.ids}
+        errors = {i: math.hypot(*(np.subtract(fixes[i], self.plan.targets.get(i, fixes[i])))) for i in self.ids}
         if all(e <= self.cfg.final_tolerance for e in errors.values()):
             self.final_errors = errors
             self._enter(DONE, now)
@@ -445,9 +453,12 @@ class Deployment:
             return [self._hold(i) for i in self.ids]
         self._corrections += 1
         self._next_correction = now + self.cfg.correction_duration + self.cfg.settle
+        self._rest_at(now + self.cfg.correction_duration)
         out = []
         for i in self.ids:
             measured = self._measured(i)
+            if self.cfg.rest_average:       # it stood since the window began: the mean is where it stands
+                measured = (*fixes[i], measured[2])
             tr = self.tracks[i]
             tr.travel.sample(tr.fix, tr.odom_at_fix)
             if errors[i] > self.cfg.final_tolerance:
@@ -530,6 +541,17 @@ class Deployment:
         return [hold]
 
     # -- helpers ----------------------------------------------------------------------------
+    def _rest_at(self, t: float) -> None:
+        """The barrels stand from t on (the end of the plan's periods, or of a correction move)."""
+        if t != self._rest_since and (t > self._rest_since or self._rest_since == math.inf):
+            self._rest_since, self._rest = t, {}
+
+    def _rest_fix(self, i: int) -> tuple:
+        """Where barrel i stands for a correction: the mean of its fixes since it stood (rest_average), else its
+        latest fix."""
+        rest = self._rest.get(i) if self.cfg.rest_average else None
+        return tuple(map(float, np.mean(rest, axis=0))) if rest else tuple(self.tracks[i].fix)
+
     def _hold(self, i: int) -> Command:
         m = self._measured(i)
         return Command(i, BarrelCommand.MODE_HOLD, m, m, 0.0)

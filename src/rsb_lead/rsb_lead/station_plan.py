@@ -34,7 +34,7 @@ from rsb_common.scenario import Scenario, TargetSpec, WorldFeature
 from .formation import bottleneck_assignment, taper_for_scenario
 from .plan_validation import validate_samples
 from .planner import PlanResult, config_for, plan_scenario
-from .stations import StationPlan, plan_stations
+from .stations import StationPlan, one_per_barrel, plan_stations
 
 TIMELINE_DT = 0.05      # s, the whole plan's sample step (the validator's own default)
 DROP_PASS_MARGIN = 1.0  # m: a station lies at least this far beyond the drop spots of its barrels (deployment)
@@ -69,6 +69,7 @@ class StationStep:
     drive_s: float                # s, the lead's drive from the previous stop
     start_s: float                # s from the plan's start: the lead stands still, the barrels may move
     result: PlanResult            # the step's motion, in its own time (0 at start_s)
+    interval: tuple | None = None # ("drive") [lo, hi] m of laser x that covers every point of its barrels
 
     @property
     def end_s(self) -> float:
@@ -205,6 +206,8 @@ def _plan(scenario, begin: dict, end: dict, standing: dict, starts: dict, target
     x_hi = float(points[..., 0].max()) + lead.usable_range
     stations = plan_stations(points, laser_y, laser_yaw, x_lo, x_hi, usable_range_m=lead.usable_range,
                              barrel_x_min=passed)
+    if mode == "drive":
+        stations = one_per_barrel(stations, points[..., 0].mean(axis=1))
     direction = 1 if lead.heading == 0.0 else -1
     order = stations.retrieval_order(direction) if retrieve else stations.dwell_order(direction)
     steps, problems, moves = [], [], []
@@ -283,10 +286,11 @@ def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: 
         for k, (lo, _) in enumerate(common):               # in order: a step begins once the ones before it have
             if begin[k] is None and x + offset >= lo - 1e-9 and all(b is not None for b in begin[:k]):
                 begin[k] = t
-        # the far ends it may not pass: those of the steps under way, and that of the next step to begin (it may
-        # begin at speed: the lead must still be able to stop inside its interval)
+        # the far ends it may not pass: that of every step not yet ended (one still to begin may begin at speed:
+        # the lead must still be able to stop inside its interval). The set only shrinks, so the barrier only
+        # moves on: the lead never has to stop short of where it was braking for.
         running = [hi for k, (_, hi) in enumerate(common) if begin[k] is not None and t < begin[k] + makespan[k]]
-        upcoming = [common[k][1] for k in range(len(common)) if begin[k] is None][:1]
+        upcoming = [common[k][1] for k in range(len(common)) if begin[k] is None]
         barrier = min([x_end] + [hi - offset for hi in running + upcoming])
         if all(b is not None for b in begin) and not running and x >= x_end - ARRIVED_M:
             break
@@ -301,8 +305,8 @@ def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: 
         t += DRIVE_DT
         ts.append(t)
         xs.append(x)
-    out = [replace(st, start_s=b, drive_s=0.0, vehicle_x=float(np.interp(b, ts, xs)))
-           for st, b in zip(steps, begin, strict=True)]
+    out = [replace(st, start_s=b, drive_s=0.0, vehicle_x=float(np.interp(b, ts, xs)), interval=(float(lo), float(hi)))
+           for st, b, (lo, hi) in zip(steps, begin, common, strict=True)]
     return out, (np.asarray(ts), np.asarray(xs))
 
 

@@ -271,3 +271,20 @@ def _direction(direction: object) -> int:
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+def one_per_barrel(stations: StationPlan, near) -> StationPlan:
+    """The same barrels, each its own station (a lead that drives through and starts each barrel once it sees all of
+    its points): at the x of its interval nearest near[b] (m, the middle of its points: the most beams on it),
+    the stations ascending by their interval's start."""
+    iv = np.asarray(stations.intervals, dtype=float)
+    near = np.asarray(near, dtype=float).reshape(-1)
+    if near.shape != (len(iv),) or not np.all(np.isfinite(near)):
+        raise ValueError(f"near must be {len(iv)} finite numbers, one per barrel, got {near!r}")
+    order = np.lexsort((iv[:, 1], iv[:, 0]))
+    xs = np.clip(near[order], iv[order, 0], iv[order, 1])
+    assignment = np.empty(len(iv), dtype=int)
+    assignment[order] = np.arange(len(iv))
+    groups = tuple(_frozen(np.array([b])) for b in order)
+    return StationPlan(_frozen(xs), stations.shoulder_y, stations.yaw, _frozen(assignment), groups,
+                       _frozen(iv.copy()))

@@ -16,6 +16,10 @@ Localization error (`PoseSource`): reported pose = true pose + drift + white noi
   an uncorrected single-frequency receiver with SBAS; standalone GPS is 1-3 m, RTK 0.02 m =
   `RTK_GNSS_SIGMA`), and yaw noise N(0, yaw_sigma^2) (0.5 deg default, a GNSS dual-antenna or
   good IMU heading);
+* the base's twist (`measure_twist`): its wheel speed, the true speed times (1 + k) with
+  k ~ N(0, speed_scale_sigma^2) drawn once per source, plus N(0, speed_sigma^2) white noise per
+  reading, and its gyro's yaw rate plus N(0, yaw_rate_sigma^2), from a stream of their own
+  (spawned: the pose's sequence is the same with or without them);
 * drift, driven by odometry over the displacement between successive `measure` calls (distance
   h each, travelled along the unit direction u, n = u turned +90 deg):
   - along-track scale error: a relative error s ~ N(0, scale_error_sigma^2) drawn once per source
@@ -156,6 +160,26 @@ class LeadVehicle:
         return self._start(_Move(self._x, x_goal, 1.0 if x_goal >= self._x else -1.0, 0.0, vp, p.max_accel,
                                  t1, t2, duration, distance))
 
+    def retarget(self, x_goal: float) -> float:
+        """Move the goal of the drive under way on to x_goal (m), from the current speed: accelerate again if there is
+        room, cruise, brake at max_accel to rest there; at rest, drive_to. Returns the time left (s). ValueError if
+        x_goal is not ahead of where braking now would stop the vehicle, in its direction of travel."""
+        if not _finite(x_goal):
+            raise ValueError(f"x_goal must be a finite number (m), got {x_goal!r}")
+        if self.arrived:
+            return self.drive_to(x_goal)
+        p, v, sign = self.params, abs(self._speed), self._move.sign
+        a = p.max_accel
+        distance = sign * (float(x_goal) - self._x)
+        if distance < v * v / (2.0 * a) - 1e-9:
+            raise ValueError(f"retarget({x_goal!r}): at {v:.3f} m/s towards {'+' if sign > 0 else '-'}x the vehicle "
+                             f"stops at the earliest {self._x + sign * v * v / (2.0 * a):.3f} m")
+        vp = min(p.max_speed, math.sqrt(max(a * distance + 0.5 * v * v, v * v)))
+        t1 = (vp - v) / a
+        cruise = max(0.0, (distance - (vp * vp - v * v) / (2.0 * a) - vp * vp / (2.0 * a)) / vp) if vp > 0 else 0.0
+        duration = t1 + cruise + vp / a
+        return self._start(_Move(self._x, float(x_goal), sign, v, vp, a, t1, t1 + cruise, duration, distance))
+
     def stop(self) -> float:
         """Brake at max_accel to rest from the current speed (the goal is dropped); returns the braking time (s)."""
         if self.arrived:
@@ -217,16 +241,21 @@ class PoseNoiseParams:
     yaw_sigma: float = PoseNoiseSpec.yaw_sigma                  # rad, 1 sigma
     scale_error_sigma: float = PoseNoiseSpec.scale_error_sigma  # relative, 1 sigma, drawn once per source
     heading_walk: float = PoseNoiseSpec.heading_walk            # rad per sqrt(m) of travel
+    speed_sigma: float = PoseNoiseSpec.speed_sigma              # m/s, 1 sigma of the wheel speed per fix
+    speed_scale_sigma: float = PoseNoiseSpec.speed_scale_sigma  # relative, 1 sigma, drawn once per source
+    yaw_rate_sigma: float = PoseNoiseSpec.yaw_rate_sigma        # rad/s, 1 sigma of the gyro per fix
 
     @classmethod
     def from_spec(cls, spec: PoseNoiseSpec) -> PoseNoiseParams:
         """The scenario's `lead.pose_noise` block."""
         return cls(gnss_sigma=spec.gnss_sigma, yaw_sigma=spec.yaw_sigma, scale_error_sigma=spec.scale_error_sigma,
-                   heading_walk=spec.heading_walk)
+                   heading_walk=spec.heading_walk, speed_sigma=spec.speed_sigma,
+                   speed_scale_sigma=spec.speed_scale_sigma, yaw_rate_sigma=spec.yaw_rate_sigma)
 
     def __post_init__(self):
         problems = [f"{name} must be a finite number >= 0, got {getattr(self, name)!r}"
-                    for name in ("gnss_sigma", "yaw_sigma", "scale_error_sigma", "heading_walk")
+                    for name in ("gnss_sigma", "yaw_sigma", "scale_error_sigma", "heading_walk", "speed_sigma",
+                                 "speed_scale_sigma", "yaw_rate_sigma")
                     if not (_finite(getattr(self, name)) and getattr(self, name) >= 0)]
         if problems:
             raise ValueError("PoseNoiseParams: " + "; ".join(problems))
@@ -247,6 +276,9 @@ class PoseSource:
         self.heading_bias = 0.0                      # rad, b of the module docstring
         self._drift_xy = np.zeros(2)
         self._last_xy: np.ndarray | None = None
+        # the wheel speed draws from its own stream (spawned: the pose's sequence is the same with or without it)
+        self._speed_rng = self.rng.spawn(1)[0]
+        self.speed_scale_error = float(params.speed_scale_sigma * self._speed_rng.standard_normal())
 
     @property
     def drift(self) -> tuple[float, float, float]:
@@ -273,6 +305,22 @@ class PoseSource:
         return (x + self._drift_xy[0] + p.gnss_sigma * z[2],
                 y + self._drift_xy[1] + p.gnss_sigma * z[3],
                 wrap_angle(yaw + self.heading_bias + p.yaw_sigma * z[4]))
+
+    def measure_twist(self, true_speed: float, true_yaw_rate: float = 0.0) -> tuple[float, float]:
+        """The base's (wheel speed m/s signed as given, gyro yaw rate rad/s): the speed times (1 + its scale error)
+        plus white noise, the yaw rate plus white noise."""
+        for name, v in (("true_speed", true_speed), ("true_yaw_rate", true_yaw_rate)):
+            if not _finite(v):
+                raise ValueError(f"{name} must be a finite number, got {v!r}")
+        z = self._speed_rng.standard_normal(2)
+        p = self.params
+        return (float(true_speed) * (1.0 + self.speed_scale_error) + p.speed_sigma * float(z[0]),
+                float(true_yaw_rate) + p.yaw_rate_sigma * float(z[1]))
+
+    @property
+    def twist_variances(self) -> tuple[float, float]:
+        """The nominal variances of measure_twist's (speed, yaw rate): their white parts."""
+        return self.params.speed_sigma ** 2, self.params.yaw_rate_sigma ** 2
 
     @property
     def covariance(self) -> np.ndarray:

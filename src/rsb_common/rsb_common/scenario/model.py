@@ -101,6 +101,9 @@ class PoseNoiseSpec:
     yaw_sigma: float = math.radians(0.5)  # rad, 1 sigma
     scale_error_sigma: float = 0.01  # relative along-track odometry error, 1 sigma, drawn once per run
     heading_walk: float = 0.001  # rad per sqrt(m) of travel: the heading bias's random walk
+    speed_sigma: float = 0.02  # m/s, 1 sigma of the base's wheel speed per fix (white)
+    speed_scale_sigma: float = 0.01  # relative error of that speed, 1 sigma, drawn once per run
+    yaw_rate_sigma: float = 0.001  # rad/s, 1 sigma of the base's gyro per fix (white; a MEMS gyro, bias included)
 
 
 @dataclass(frozen=True)
