@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import re
 
+import pytest
+
 from rsb_common.scenario import load_scenario
 from rsb_experiments.field_test import run_field_test
 from rsb_lead.deployment import DONE, STOPPED
@@ -76,3 +78,26 @@ def test_the_limiting_barrel_is_the_nudged_one_the_last_to_arrive_or_the_one_tha
     assert seen["last"] is not None and seen["last"][0] == seen["last"][1], seen["last"]
     assert any(i == 2 and why.startswith("largest deviation") for i, why in seen["lag"]), seen["lag"]
     assert r.collisions == 0
+
+
+def test_rest_average_judges_a_standing_barrel_by_the_mean_of_its_fixes():
+    """DeployConfig.rest_average (a lead that reads scans while it drives): once the barrels stand, a correction
+    judges each by the mean of its fixes since then; without it, by its latest fix."""
+    from rsb_lead.deployment import DeployConfig, Deployment
+    from rsb_lead.localization.circle_fit import Detection
+
+    def det(x, y):
+        return Detection(x=x, y=y, beams=9, residual=0.003, sigma=0.01, radius_free=0.25, radius_sigma=0.01,
+                         first_beam=0, last_beam=8)
+
+    for average, want in ((True, (10.0, 5.0)), (False, (10.04, 5.0))):
+        d = Deployment([1], DeployConfig(rest_average=average))
+        d.tracks[1].fix = (10.0, 5.0)
+        d._rest_at(0.0)
+        for k, x in enumerate((9.96, 10.0, 10.04)):
+            d.on_scan(1.0 + 0.2 * k, [det(x, 5.0)])
+        assert d._rest_fix(1) == pytest.approx(want)
+        d._rest_at(2.0)                          # a correction move: it stands again from 2 s on
+        d.on_scan(1.9, [det(10.2, 5.0)])         # still moving: not counted
+        d.on_scan(2.1, [det(10.1, 5.0)])
+        assert d._rest_fix(1) == pytest.approx((10.1, 5.0))

@@ -73,6 +73,26 @@ def test_the_45_mph_closure_is_deployed_in_process_from_a_lead_that_drives_and_l
           f"barrel within {max(back.final_errors.values()) * 100:.1f} cm of its drop spot")
 
 
+def test_the_45_mph_closure_is_deployed_by_a_lead_that_drives_through_within_the_cone_machines_time():
+    """mode "drive" (rsb_lead.drive_through): the lead never stands to localize itself. It starts each device's step
+    as its laser enters that device's interval, reads every scan with its pose filtered from its RTK fixes and its
+    base's wheel speed and gyro, and stops only where a step is still under way. The closure is done within the
+    serial cone machine's 10 s per device, at the stationed run's accuracy."""
+    from rsb_experiments.highway import SERIAL_CONE_MACHINE_S, run_highway
+    sc = load_scenario(SHIPPED[45][0])
+    r = run_highway(sc, seed=3, mode="drive")
+    assert r.phase == "done", r.reason
+    assert r.stations == 20 and sorted(r.final_errors) == sc.barrel_ids()
+    assert max(r.final_errors.values()) <= 0.05, r.final_errors
+    assert r.collisions == 0 and r.work_area_violations == 0
+    assert r.min_separation_m >= sc.robot.safety_distance
+    assert r.max_lead_error_m <= 0.03, r.lead_errors
+    assert r.per_device_s <= SERIAL_CONE_MACHINE_S, r.time_s
+    print(f"45 mph in process, driving through: {r.time_s:.1f} s ({r.per_device_s:.2f} s per device), max final "
+          f"error {max(r.final_errors.values()) * 100:.1f} cm, the lead's own pose at each step's start within "
+          f"{r.max_lead_error_m * 100:.1f} cm")
+
+
 def test_rsb_campaign_runs_a_highway_closure_by_seeds(tmp_path):
 
     out = tmp_path / "c.json"

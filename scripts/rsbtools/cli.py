@@ -45,6 +45,8 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument("--max-time", type=float, default=150.0, help="sim seconds per run at most (default 150)")
     cp.add_argument("--shifts", type=int, default=2, help="a scenario with goal.moving_zone: shifts per run, each a "
                     "column further (default 2)")
+    cp.add_argument("--drive", action="store_true", help="a scenario with a lead block: the lead drives through, "
+                    "stopping only where it must (one step per barrel, each begun as the laser enters its interval)")
     cp.add_argument("--json", default=None)
 
     r = sub.add_parser("run", help="start sim, lead, N barrels and the recorder; stop them all at the end")

@@ -81,6 +81,10 @@ def main_campaign(args) -> int:
         print(f"rsb campaign: error: --runs must be >= 1, got {args.runs}", file=sys.stderr)
         return 1
     base = load_scenario(args.scenario)
+    if getattr(args, "drive", False) and (base.lead is None or base.moving_zone is not None):
+        print(f"rsb campaign: error: --drive needs a scenario with a lead block and no goal.moving_zone: "
+              f"{args.scenario} has {'no lead block' if base.lead is None else 'a moving zone'}", file=sys.stderr)
+        return 1
     if base.moving_zone is not None:
         return _zone_campaign(base, args)
     if base.lead is not None:
@@ -131,10 +135,11 @@ def _highway_campaign(base, args) -> int:
 
     from .experiments import configured_controller, configured_plant
     rows = []
+    mode = "drive" if getattr(args, "drive", False) else "stop"
     seeds = range(args.first_seed, args.first_seed + args.runs)
     for seed in tqdm(seeds, desc="closures", unit="run"):
         plant, errors = configured_plant(seed=seed)
-        r = run_highway(base, seed, plant, errors, controller=configured_controller())
+        r = run_highway(base, seed, plant, errors, controller=configured_controller(), mode=mode)
         rows.append({"seed": seed, "phase": r.phase, "reason": r.reason, "time_s": r.time_s,
                      "per_device_s": r.per_device_s, "stations": r.stations,
                      "max_final_error_m": max(r.final_errors.values()), "min_separation_m": r.min_separation_m,
@@ -148,14 +153,15 @@ def _highway_campaign(base, args) -> int:
                "time_s_max": max(r["time_s"] for r in rows), "per_device_s_max": max(r["per_device_s"] for r in rows),
                "max_lead_pose_error_m": max(r["max_lead_pose_error_m"] for r in rows)}
     n = len(base.barrels)
-    print(f"\n{summary['runs']} closures ({base.name}, {n} devices from {rows[0]['stations']} stations, seeds "
-          f"{seeds[0]}..{seeds[-1]}):")
+    how = "driving through, one step per device" if mode == "drive" else f"from {rows[0]['stations']} stations"
+    print(f"\n{summary['runs']} closures ({base.name}, {n} devices {how}, seeds {seeds[0]}..{seeds[-1]}):")
     print(f"  completed:              {summary['completed']} / {summary['runs']}")
     print(f"  collisions:             {summary['collisions']}")
     print(f"  work-area violations:   {summary['work_area_violations']}")
     print(f"  min separation:         {summary['min_separation_m']:.2f} m")
     print(f"  max final error:        {summary['max_final_error_m'] * 100:.1f} cm (goal 10)")
-    print(f"  the lead's own pose:    within {summary['max_lead_pose_error_m'] * 100:.1f} cm where it localized itself")
+    where = "at each step's start" if mode == "drive" else "where it localized itself"
+    print(f"  the lead's own pose:    within {summary['max_lead_pose_error_m'] * 100:.1f} cm {where}")
     print(f"  deployment time:        at most {summary['time_s_max']:.1f} s, {summary['per_device_s_max']:.1f} s per "
           f"device (a serial cone machine: {SERIAL_CONE_MACHINE_S:g} s)")
     return _campaign_end(rows, summary, args)

@@ -18,6 +18,7 @@ __all__ = [
     "StationPlan",
     "barrel_intervals",
     "covered",
+    "one_per_barrel",
     "plan_stations",
     "point_intervals",
 ]

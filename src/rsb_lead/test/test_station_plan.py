@@ -145,7 +145,29 @@ def test_a_lead_that_stops_only_where_it_must(highway45):
         assert laser_x.min() >= lo - 1e-6 and laser_x.max() <= hi + 1e-6, st.station
     starts = [st.start_s for st in p.steps]
     assert starts == sorted(starts)
+    # one step per barrel, each begun as soon as the laser covers its points: 9.5 s per device planned at 45 mph,
+    # within the serial cone machine's 10 s (a step per station, 2 barrels each, needed 12.1 s)
+    assert len(p.steps) == len(p.targets) and all(len(st.barrels) == 1 for st in p.steps)
+    for st in p.steps:
+        b = index[st.barrels[0]]
+        assert st.interval == pytest.approx(tuple(p.stations.intervals[b]))
+    assert p.duration_s / len(p.targets) <= 10.0
     with pytest.raises(ValueError, match="deployment along"):
         plan_with_stations(sc, mode="drive", retrieve=True)
     with pytest.raises(ValueError, match="mode must be one of stop, drive"):
         plan_with_stations(sc, mode="fly")
+
+
+def test_a_drive_through_runs_only_a_drive_plan(highway45):
+    from rsb_lead.deployment import DeployConfig
+    from rsb_lead.drive_through import DriveThroughDeployment
+    sc, stop = highway45
+    with pytest.raises(ValueError, match="planned with mode 'drive' \\(got mode 'stop'\\)"):
+        DriveThroughDeployment(sc, stop, DeployConfig(), planner_for=None)
+    d = DriveThroughDeployment(sc, plan_with_stations(sc, mode="drive"), DeployConfig(), planner_for=None)
+    assert d.cfg.rest_average and d.phase == "idle" and d.drive_goal is None
+    d.on_lead_pose(0.0, sc.lead.start_pose, np.eye(3) * 1e-4)
+    d.start(0.0)
+    # before the first step begins, the lead may drive to the far end of every step's interval, the nearest first
+    first = min(st.interval[1] for st in d.stationed.steps) - sc.lead.laser_pose_at(0.0)[0]
+    assert d.k == -1 and d.drive_goal == pytest.approx(first)

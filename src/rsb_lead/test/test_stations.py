@@ -14,6 +14,7 @@ from rsb_lead.stations import (
     USABLE_RANGE_M,
     barrel_intervals,
     covered,
+    one_per_barrel,
     plan_stations,
     point_intervals,
 )
@@ -249,3 +250,19 @@ def test_a_per_barrel_lower_bound_moves_or_splits_the_stations():
         plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, usable_range_m=10.0, barrel_x_min=[0.0, 40.0])
     with pytest.raises(ValueError, match="barrel_x_min must be 2 finite numbers"):
         plan_stations(pts, 0.0, math.pi / 2, -50.0, 50.0, barrel_x_min=[0.0])
+
+
+def test_one_per_barrel_gives_each_barrel_its_own_station_inside_its_interval():
+    """A lead that drives through (station_plan mode "drive"): each barrel is its own step, at the x of its interval
+    nearest the middle of its points, the steps ordered by where their intervals begin."""
+    pts = np.array([[[x, -2.0], [x, -6.0]] for x in (0.0, 14.0, 27.0, 41.0)])
+    st = plan_stations(pts, -8.0, ACROSS, -40.0, 80.0)
+    mine = one_per_barrel(st, pts[..., 0].mean(axis=1))
+    assert len(mine.xs) == 4 and [tuple(b) for b in mine.barrels] == [(0,), (1,), (2,), (3,)]
+    assert np.all(np.diff(mine.xs) > 0)
+    for b in range(4):
+        lo, hi = mine.intervals[b]
+        assert lo <= mine.xs[mine.assignment[b]] <= hi
+        assert covered_from(mine.xs[mine.assignment[b]], -8.0, ACROSS, pts[b])
+    with pytest.raises(ValueError, match="near must be 4 finite numbers"):
+        one_per_barrel(st, [0.0, 1.0])

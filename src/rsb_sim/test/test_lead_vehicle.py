@@ -297,3 +297,40 @@ def test_the_vehicle_follows_the_shared_profile(goal):
         v.step(0.01)
         expect = 10.0 + math.copysign(profile_position(0.01 * k, abs(goal), P.max_speed, P.max_accel), goal)
         assert v.true_pose[0] == pytest.approx(expect, abs=1e-9)
+
+
+def test_retarget_moves_the_goal_on_from_the_current_speed():
+    """A lead that drives through (rsb_lead.drive_through) moves its goal on while it drives: from its speed it
+    accelerates again, cruises, and brakes to rest at the new goal, within its limits; a goal nearer than braking
+    now would stop it is refused by name."""
+    v = LeadVehicle(P, (0.0, 0.0, 0.0))
+    v.drive_to(10.0)
+    drive(v, 0.05, 6.0)                       # on the ramp down towards 10 m
+    x0, s0 = v.true_pose[0], v.speed
+    assert 0.0 < s0 < P.max_speed
+    with pytest.raises(ValueError, match="stops at the earliest"):
+        v.retarget(x0 + 0.5 * s0 * s0 / P.max_accel - 0.1)
+    took = v.retarget(40.0)
+    xs = drive(v, 0.05, took + 1.0)
+    sp = np.diff(xs) / 0.05
+    assert v.arrived and v.true_pose[0] == pytest.approx(40.0)
+    assert sp.max() <= P.max_speed + 1e-9 and sp.min() >= -1e-9
+    assert np.abs(np.diff(sp) / 0.05).max() <= P.max_accel * 1.01 + 1e-9
+    at_rest = LeadVehicle(P, (0.0, 0.0, 0.0))
+    assert at_rest.retarget(10.0) == pytest.approx(profile_time(10.0, P.max_speed, P.max_accel))
+
+
+def test_the_bases_twist_has_its_scale_error_and_noise_and_leaves_the_pose_sequence_alone():
+    params = PoseNoiseParams(gnss_sigma=0.02, speed_sigma=0.02, speed_scale_sigma=0.01, yaw_rate_sigma=0.001)
+    a, b = PoseSource(params, 5), PoseSource(params, 5)
+    poses_a = [a.measure((float(k), 0.0, 0.0)) for k in range(50)]
+    twists = []
+    for k in range(50):
+        twists.append(b.measure_twist(2.0, 0.0))
+        assert b.measure((float(k), 0.0, 0.0)) == poses_a[k]
+    tw = np.array([b.measure_twist(2.0, 0.0) for _ in range(4000)])
+    assert tw[:, 0].mean() == pytest.approx(2.0 * (1.0 + b.speed_scale_error), abs=0.003)
+    assert tw[:, 0].std() == pytest.approx(0.02, rel=0.1) and tw[:, 1].std() == pytest.approx(0.001, rel=0.1)
+    assert b.twist_variances == pytest.approx((0.02 ** 2, 0.001 ** 2))
+    with pytest.raises(ValueError, match="true_speed"):
+        b.measure_twist(math.nan)
