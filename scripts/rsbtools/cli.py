@@ -32,6 +32,8 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--highway", action="store_true",
                    help="instead, the full-size 45 mph closure (20 devices) with a lead that drives the shoulder "
                         "(scenarios/highway_45mph.yaml, or --scenario with a lead block)")
+    d.add_argument("--drive", action="store_true", help="--highway: the lead drives through, stopping only where "
+                   "it must, instead of standing at each station")
     d.add_argument("--duration", type=float, default=None, help="sim seconds at most (default: the scenario's)")
     d.add_argument("--live", action="store_true",
                    help="serve it on a Foxglove WebSocket at ws://127.0.0.1:PORT while it runs (docs/live-view.md)")
@@ -59,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the simulation (default 1)")
     r.add_argument("--fleet", action="store_true",
                    help="run every barrel controller in one barrel_fleet process (for many barrels on few cores)")
+    r.add_argument("--drive", action="store_true", help="a scenario with a lead block: the lead drives through, "
+                   "stopping only where it must, instead of standing at each station (docs/moving-lead.md)")
     r.add_argument("--planner", choices=("prioritized", "exhaustive"), default="prioritized",
                    help="the lead's velocity planner (default prioritized; exhaustive: the thesis's search)")
     r.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
@@ -198,6 +202,9 @@ def _registry_command(args, registry) -> int:
 
 
 def _demo(args) -> int:
+    if args.drive and not args.highway:
+        print("rsb demo: error: --drive is for --highway (a lead that drives the shoulder)", file=sys.stderr)
+        return 1
     if args.highway:
         from .highway_run import main_demo_highway
         return main_demo_highway(args)

@@ -240,7 +240,8 @@ def main_demo_highway(args) -> int:
           f"{len(scenario.barrels)} devices")
     run_args = argparse.Namespace(scenario=str(scenario_path), bag=str(bag), barrels=None, duration=args.duration,
                                   storage="mcap", rtf=1.0, domain_id=None, quiet=False, idle=False, fleet=True,
-                                  live=getattr(args, "live", False), port=getattr(args, "port", 8765))
+                                  live=getattr(args, "live", False), port=getattr(args, "port", 8765),
+                                  drive=getattr(args, "drive", False))
     code = runner.main_run(run_args)
     if (bag / "metadata.yaml").exists():
         try:

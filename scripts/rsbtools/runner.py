@@ -45,6 +45,7 @@ class RunConfig:
     idle: bool = False           # the lead does not deploy (plumbing runs); else the run ends when it is done
     stay: bool = False           # run to the duration even after the deployment ended (operator commands follow)
     planner: str = "prioritized"  # the lead's planner_mode
+    lead_mode: str = "stop"      # a lead block: stand at each station (stop) or drive through (drive)
     fleet: bool = False          # every barrel controller in one barrel_fleet process (simulation of many)
     keep_going: bool = False     # once sim time runs, a node that dies is recorded and the others run on
     hosts: dict | None = None    # --hosts: node name -> {netns, dds_profile} (each node on a host of its own)
@@ -212,7 +213,8 @@ def _commands(cfg: RunConfig) -> list[tuple[str, list]]:
                                "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "use_sim_time:=true",
                                *([] if cfg.hosts else ["-p", f"command_topic_prefix:={topics.RADIO_PREFIX}"]),
                                "-p", f"autostart:={'false' if cfg.idle else 'true'}",
-                               "-p", f"planner_mode:={cfg.planner}", "-p", f"key_file:={cfg.key_file}"]))
+                               "-p", f"planner_mode:={cfg.planner}", "-p", f"lead_mode:={cfg.lead_mode}",
+                               "-p", f"key_file:={cfg.key_file}"]))
     cmds.append(("sim_node", [bin_ / "sim_node", "--ros-args",
                               "--params-file", paths.SRC / "rsb_sim" / "config" / "sim.yaml",
                               "-p", f"scenario:={scen}", "-p", f"barrel_count:={n}", "-p", "autostart:=false",
@@ -523,6 +525,9 @@ def main_run(args) -> int:
         cfg.idle = bool(getattr(args, "idle", False))
         cfg.stay = bool(getattr(args, "stay", False))
         cfg.planner = getattr(args, "planner", None) or "prioritized"
+        cfg.lead_mode = "drive" if getattr(args, "drive", False) else "stop"
+        if cfg.lead_mode == "drive" and not cfg.moving_lead:
+            raise RunError(f"--drive: {args.scenario} has no lead block (a lead that drives the shoulder)")
         cfg.fleet = bool(getattr(args, "fleet", False))
         cfg.keep_going = bool(getattr(args, "keep_going", False))
         if getattr(args, "live", False):

@@ -54,6 +54,7 @@ LEAD_LOADER_ACTION = "/lead/loader"          # rsb_msgs/action/Load: the lead ba
 LEAD_STOP_SERVICE = "/lead/stop"             # std_srvs/Trigger: global stop, run-enable off at once
 LEAD_RESUME_SERVICE = "/lead/resume"         # std_srvs/Trigger: re-arm (run-enable off for a pulse, then on)
 LEAD_GOAL_POSE = "/lead/goal_pose"           # a moving lead: where its base drives next (x on its shoulder line)
+LEAD_TWIST = "/lead/twist"                   # a moving lead: its base's wheel speed and gyro rate, with each pose
 LEAD_POSE = "/lead/pose"                     # a moving lead: its own localization (GNSS and odometry)
 SIM_LEAD_TRUTH = "/sim/lead/ground_truth"    # a moving lead: its true pose (simulation)
 LEAD_LOCALIZED = "/lead/localized_pose"      # a moving lead: its own pose as it localized itself at each station
@@ -142,6 +143,9 @@ def topic_table(barrel_ids, simulated_radio: bool = True, barrel_processes: int 
             TopicSpec(LEAD_POSE, "geometry_msgs/msg/PoseWithCovarianceStamped", "sim_node (the lead's GNSS and "
                       "odometry)", "lead_node", "10 Hz (lead_pose_rate): the lead's own pose estimate, map frame",
                       "reliable", 10.0),
+            TopicSpec(LEAD_TWIST, "geometry_msgs/msg/TwistWithCovarianceStamped", "sim_node (the lead's wheels and "
+                      "gyro)", "lead_node", "with each /lead/pose, the same stamp: the base's forward speed and yaw "
+                      "rate, frame lead/base_link", "reliable", 10.0),
             TopicSpec(SIM_LEAD_TRUTH, "nav_msgs/msg/Odometry", "sim_node", "analysis, recorder",
                       "20 Hz sim time: the lead vehicle's true pose and speed", "reliable", 20.0),
             TopicSpec(LEAD_LOCALIZED, "geometry_msgs/msg/PoseWithCovarianceStamped", "lead_node", "analysis",

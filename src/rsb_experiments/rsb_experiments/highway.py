@@ -148,9 +148,8 @@ class _World:
         self.periods = 0
 
     def sd_pose(self, sd) -> None:
-        pose = self.source.measure(self.vehicle.true_pose)
-        twist = (self.source.measure_twist(self.vehicle.speed, 0.0), self.source.twist_variances)
-        sd.on_lead_pose(self.h.t, pose, self.source.covariance, twist)
+        sd.on_lead_pose(self.h.t, self.source.measure(self.vehicle.true_pose), self.source.covariance)
+        sd.on_lead_twist(self.h.t, *self.source.measure_twist(self.vehicle.speed, 0.0), self.source.twist_variances)
 
     def run(self, sd, serve=None, cap_s: float | None = None) -> tuple:
         """Run a sequence with the Deployment's interface (a StationedDeployment, a ZoneSequence) to its end, the base

@@ -26,4 +26,6 @@ lead_node:
                                   # stops a moving team, reported while the formation stands (docs/reliability.md)
     link_wait: 60.0               # s a deployment waits for every barrel's radio link before it starts (an authentic
                                   # status in this session and a matched command reader); then it fails, naming them
+    lead_mode: stop               # a scenario with a lead block: stop (stand at each station) | drive (drive through,
+                                  # stopping only where a step is under way; docs/moving-lead.md#driving-through)
     key_file: ""                  # required: the work zone's radio key (hex, mode 0600; docs/security.md)

@@ -122,18 +122,22 @@ class DriveThroughDeployment(SubSequence):
                 d.stop(now, reason)
         self._end(now, STOPPED, reason)
 
-    def on_lead_pose(self, now: float, pose, covariance, twist=None) -> None:
-        """A pose fix of the lead's source; twist: ((speed m/s along its heading, yaw rate rad/s), (their variances))
-        of its base's wheels and gyro, or None."""
+    def on_lead_pose(self, now: float, pose, covariance) -> None:
+        """A pose fix of the lead's source at time `now` (its stamp)."""
         p = tuple(float(v) for v in pose)
         if not all(math.isfinite(v) for v in p):
             return
-        rates = variances = None
-        if twist is not None:
-            (v, w), (vv, wv) = twist
-            rates, variances = (v * math.cos(p[2]), v * math.sin(p[2]), w), (vv, vv, wv)
-        self.filter.update(now, p, covariance, rates, variances)
+        self.filter.update(now, p, covariance)
         self._newest = p
+
+    def on_lead_twist(self, now: float, speed: float, yaw_rate: float, variances) -> None:
+        """Its base's wheel speed (m/s along its heading) and gyro yaw rate (rad/s) at time `now`, with their
+        variances (speed, yaw rate)."""
+        if self._newest is None or not all(math.isfinite(float(v)) for v in (speed, yaw_rate, *variances)):
+            return
+        yaw = self._newest[2]
+        vv, wv = (float(v) for v in variances)
+        self.filter.update_rates(now, (speed * math.cos(yaw), speed * math.sin(yaw), yaw_rate), (vv, vv, wv))
 
     def vehicle_pose_at(self, now: float):
         """The lead's estimated vehicle pose at `now`, or None before its first fix."""

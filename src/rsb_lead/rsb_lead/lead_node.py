@@ -31,7 +31,14 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped
+from geometry_msgs.msg import (
+    Point,
+    Pose,
+    PoseArray,
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    TwistWithCovarianceStamped,
+)
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.executors import SingleThreadedExecutor
@@ -68,6 +75,7 @@ from . import formation_guard as fg
 from .command_link import Link
 from .coordination_space import MODES
 from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
+from .drive_through import DriveThroughDeployment
 from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, scene_markers, state_message
 from .localization import DetectorParams, Localizer
 from .moving_zone import plan_moving_zone
@@ -83,15 +91,18 @@ FEEDBACK_PERIOD = 0.5     # s of lead time between Deploy feedback messages (and
 # (a forger can race the lead for its next seq); the retransmission settles those.
 NOT_A_REFUSAL = (BarrelStatus.REJECT_INTEGRITY, BarrelStatus.REJECT_AUTHENTICATION, BarrelStatus.REJECT_REPLAY,
                  BarrelStatus.REJECT_STALE_SEQ, BarrelStatus.REJECT_DUPLICATE_SEQ)
-DRIVING = (StationedDeployment, ZoneSequence)      # what a lead that drives the shoulder runs
+STATIONED = (StationedDeployment, DriveThroughDeployment)   # a lead's deployment (or retrieval) of the closure
+DRIVING = (*STATIONED, ZoneSequence)                # what a lead that drives the shoulder runs
+LEAD_MODES = ("stop", "drive")                      # lead_mode: stand at each station, or drive through
 ZONE = "moving zone"
 
 
 
-def stationed_goal(scenario, retrieve: bool) -> tuple:
-    """(the stationed plan, "") of the scenario's goal, or of its retrieval, or (None, why not): in the worker."""
+def stationed_goal(scenario, retrieve: bool, mode: str = "stop") -> tuple:
+    """(the stationed plan, "") of the scenario's goal, or of its retrieval (always standing at its stations), or
+    (None, why not): in the worker. mode: the lead's, "stop" or "drive"."""
     try:
-        plan = plan_with_stations(scenario, None, retrieve)
+        plan = plan_with_stations(scenario, None, retrieve, mode="stop" if retrieve else mode)
     except ValueError as exc:
         return None, str(exc)
     if not plan.report["ok"]:
@@ -176,6 +187,7 @@ class LeadNode(Node):
             self.localized_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_LOCALIZED,
                                                        qos_profile("latched"))
             self.create_subscription(PoseWithCovarianceStamped, topics.LEAD_POSE, self._on_lead_pose, rel)
+            self.create_subscription(TwistWithCovarianceStamped, topics.LEAD_TWIST, self._on_lead_twist, rel)
             self.loader_client = ActionClient(self, Load, topics.LEAD_LOADER_ACTION)
         self._loading = None             # [the ZoneSequence that asked, future of its Load goal, then of its result]
         self.create_service(Trigger, topics.LEAD_STOP_SERVICE, self._on_stop)
@@ -201,8 +213,10 @@ class LeadNode(Node):
                     "deviation_limit": 0.5, "final_tolerance": 0.05, "max_corrections": 3, "association_gate": 0.5,
                     "time_law": "trapezoid", "planner_mode": "prioritized", "key_file": "",
                     "guard_tolerance": 0.15, "guard_search_radius": 3.0, "guard_max_replacements": 3,
-                    "link_timeout": 4.0, "link_wait": 60.0}
+                    "link_timeout": 4.0, "link_wait": 60.0, "lead_mode": "stop"}
         p = declare_params(self, defaults)
+        if p["lead_mode"] not in LEAD_MODES:
+            raise ParameterInvalid(f"lead_mode must be one of {', '.join(LEAD_MODES)}, got {p['lead_mode']!r}")
         if p["planner_mode"] not in MODES:
             raise ParameterInvalid(f"planner_mode must be one of {', '.join(MODES)}, got {p['planner_mode']!r}")
         require_positive(p, ("command_period", "heartbeat_rate", "ack_timeout", "diagnostics_rate", "reenable_pulse",
@@ -323,7 +337,7 @@ class LeadNode(Node):
             return busy
         if what == ZONE:
             d = self.deployment
-            if not (isinstance(d, StationedDeployment) and d.phase == DONE and not d.stationed.retrieve):
+            if not (isinstance(d, STATIONED) and d.phase == DONE and not d.stationed.retrieve):
                 return "a moving zone starts from a completed deployment of the closure (the lead's tracks of it)"
             self._starting = (self.pool.submit(zone_goal, self.scenario, dict(d.stationed.targets)), shifts, what)
             return ""
@@ -333,9 +347,10 @@ class LeadNode(Node):
                 return (f"a lead that drives the shoulder deploys the scenario's goal or retrieves it: the {what} is "
                         "not run by the node graph yet")
             d = self.deployment
-            if retrieval and not (isinstance(d, StationedDeployment) and d.phase == DONE and not d.stationed.retrieve):
+            if retrieval and not (isinstance(d, STATIONED) and d.phase == DONE and not d.stationed.retrieve):
                 return "a retrieval from the shoulder starts from a completed deployment (the lead's tracks of it)"
-            self._starting = (self.pool.submit(stationed_goal, self.scenario, retrieval), None, what)
+            self._starting = (self.pool.submit(stationed_goal, self.scenario, retrieval, self.p["lead_mode"]), None,
+                              what)
             return ""
         self._starting = (self.pool.submit(goal_problem, self.scenario, self.planner_cfg, self.ids, targets),
                           targets, what)
@@ -375,6 +390,13 @@ class LeadNode(Node):
             if stationed is None or problem:
                 self.deployment = Deployment(self.ids, self.deploy_cfg, self._planner_for(None),
                                              self.scenario.world.work_area)
+            elif stationed.mode == "drive":
+                self.deployment = DriveThroughDeployment(self.scenario, stationed, self.deploy_cfg,
+                                                         self._station_planner, self.scenario.world.work_area)
+                if self._lead_pose is not None:
+                    self.deployment.on_lead_pose(*self._lead_pose)
+                self.get_logger().info(f"{what}: driving through, {len(stationed.steps)} steps, "
+                                       f"{stationed.duration_s:.0f} s planned")
             else:
                 self.deployment = StationedDeployment(
                     self.scenario, stationed, self.deploy_cfg, self._station_planner,
@@ -607,9 +629,21 @@ class LeadNode(Node):
             self.get_logger().warn(f"{topics.LEAD_POSE}: ignored a pose in frame {msg.header.frame_id!r} or not "
                                    f"finite (a finite pose in '{topics.MAP_FRAME}')", throttle_duration_sec=5.0)
             return
-        self._lead_pose = (self._now(), pose, cov)
+        self._lead_pose = (from_time(msg.header.stamp), pose, cov)     # the fix's instant
         if isinstance(self.deployment, DRIVING):
             self.deployment.on_lead_pose(*self._lead_pose)
+
+    def _on_lead_twist(self, msg: TwistWithCovarianceStamped) -> None:
+        """The base's wheel speed and gyro rate, stamped as its pose (its covariance's vx and wz variances)."""
+        tw, cov = msg.twist.twist, msg.twist.covariance
+        if msg.header.frame_id != topics.LEAD_FRAME or not all(
+                math.isfinite(v) for v in (tw.linear.x, tw.angular.z, cov[0], cov[35])):
+            self.get_logger().warn(f"{topics.LEAD_TWIST}: ignored a twist in frame {msg.header.frame_id!r} or not "
+                                   f"finite (a finite twist in '{topics.LEAD_FRAME}')", throttle_duration_sec=5.0)
+            return
+        if isinstance(self.deployment, DRIVING):
+            self.deployment.on_lead_twist(from_time(msg.header.stamp), tw.linear.x, tw.angular.z,
+                                          (cov[0], cov[35]))
 
     def _drive_lead(self, now: float) -> None:
         """The base's goal while the lead drives (repeated at GOAL_PERIOD), and its pose at each station once."""
@@ -638,8 +672,8 @@ class LeadNode(Node):
     def _on_scan(self, msg: LaserScan) -> None:
         self.scans += 1
         now = self._now()
-        if isinstance(self.deployment, DRIVING):    # the laser rides on the lead: where it is now
-            self.localizer.laser_pose = self.deployment.scan_pose
+        if isinstance(self.deployment, DRIVING):    # the laser rides on the lead: where it was at the scan
+            self.localizer.laser_pose = self.deployment.scan_pose_at(from_time(msg.header.stamp))
         res = self.localizer.detect(msg.ranges, msg.angle_min, msg.angle_max, msg.angle_increment, msg.range_min,
                                     msg.range_max)
         self.deployment.on_scan(now, res.detections)
@@ -784,7 +818,7 @@ class LeadNode(Node):
             m.scale.x = m.scale.y = 2 * self.scenario.robot.radius
             m.scale.z, m.color.r, m.color.a = 0.1, 1.0, 0.6
             arr.markers.append(m)
-        if isinstance(d, StationedDeployment):
+        if isinstance(d, STATIONED):
             arr.markers += self._station_markers(d, stamp)
         elif isinstance(d, ZoneSequence):
             arr.markers += self._zone_markers(d, stamp)

@@ -107,6 +107,9 @@ class SubSequence:
     sub = None                            # the current step's deployment
     _steps: list                          # every step's deployment so far, in order (the current one last)
 
+    def on_lead_twist(self, now: float, speed: float, yaw_rate: float, variances) -> None:
+        """Its base's wheel speed and gyro rate: unused by a sequence that localizes itself standing."""
+
     def scan_pose_at(self, now: float) -> tuple:
         """The laser's map pose to read a scan taken at `now` with (a sequence that stands: its scan_pose)."""
         return self.scan_pose
@@ -237,9 +240,8 @@ class StationedDeployment(SubSequence):
         self.events.append((now, FAILED))
         self.log.append(("error", f"failed: {reason}"))
 
-    def on_lead_pose(self, now: float, pose, covariance, twist=None) -> None:
-        """The lead's own pose estimate (x, y, yaw) from its GNSS and odometry, with its 3x3 covariance (twist: its base's
-        ((speed, yaw rate), variances), unused: it localizes itself standing)."""
+    def on_lead_pose(self, now: float, pose, covariance) -> None:
+        """The lead's own pose estimate (x, y, yaw) from its GNSS and odometry, with its 3x3 covariance."""
         p = tuple(float(v) for v in pose)
         if not all(math.isfinite(v) for v in p):
             return

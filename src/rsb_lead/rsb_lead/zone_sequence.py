@@ -155,7 +155,7 @@ class ZoneSequence(SubSequence):
             self.sub.stop(now, reason)
         self._end(now, STOPPED, reason)
 
-    def on_lead_pose(self, now: float, pose, covariance, twist=None) -> None:
+    def on_lead_pose(self, now: float, pose, covariance) -> None:
         p = tuple(float(v) for v in pose)
         if not all(math.isfinite(v) for v in p):
             return

@@ -20,12 +20,11 @@ def drive(filt, speed, seconds, rng, twist_sigma=None, x0=0.0, rate=10.0):
         x = x0 + speed * t
         z = (x + 0.02 * rng.standard_normal(), 1.0 + 0.02 * rng.standard_normal(),
              math.radians(0.1) * rng.standard_normal())
-        if twist_sigma is None:
-            filt.update(t, z, RTK)
-        else:
-            filt.update(t, z, RTK, (speed + twist_sigma[0] * rng.standard_normal(), math.nan,
-                                    twist_sigma[1] * rng.standard_normal()),
-                        (twist_sigma[0] ** 2, math.nan, twist_sigma[1] ** 2))
+        filt.update(t, z, RTK)
+        if twist_sigma is not None:
+            filt.update_rates(t, (speed + twist_sigma[0] * rng.standard_normal(), math.nan,
+                                  twist_sigma[1] * rng.standard_normal()),
+                              (twist_sigma[0] ** 2, math.nan, twist_sigma[1] ** 2))
         t_scan = t + 0.5 / rate
         p = filt.pose_at(t_scan)
         errs.append((p[0] - (x0 + speed * t_scan), p[1] - 1.0, p[2]))

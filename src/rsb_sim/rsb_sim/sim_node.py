@@ -30,7 +30,14 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped
+from geometry_msgs.msg import (
+    Point,
+    Pose,
+    PoseArray,
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    TwistWithCovarianceStamped,
+)
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, GoalResponse
 from rclpy.clock import Clock, ClockType
@@ -161,6 +168,7 @@ class SimNode(Node):
                                      lambda raw, i=i: self.radios[i].submit(self._t(), raw), radio_q, raw=True)
         if self.vehicle is not None:
             self.lead_pose_pub = self.create_publisher(PoseWithCovarianceStamped, topics.LEAD_POSE, rel)
+            self.lead_twist_pub = self.create_publisher(TwistWithCovarianceStamped, topics.LEAD_TWIST, rel)
             self.lead_truth_pub = self.create_publisher(Odometry, topics.SIM_LEAD_TRUTH, rel)
             self.create_subscription(PoseStamped, topics.LEAD_GOAL_POSE, self._on_lead_goal, rel)
             self.load_server = ActionServer(self, Load, topics.LEAD_LOADER_ACTION, self._execute_load,
@@ -251,7 +259,8 @@ class SimNode(Node):
     def _on_lead_goal(self, msg: PoseStamped) -> None:
         """The lead's base controller: drive to the goal's x on the shoulder line (rest to rest), steering on the
         lead's own estimate, so it stops where its pose source reads the goal (off the truth by the drift then). A
-        repeat of the goal taken is ignored; a new goal while the vehicle drives is refused and counted."""
+        repeat of the goal taken is ignored. While the vehicle drives, a goal further on in its direction of travel
+        moves its goal on (LeadVehicle.retarget: a lead that drives through); any other is refused and counted."""
         x = msg.pose.position.x
         v = self.vehicle
         if not math.isfinite(x) or msg.header.frame_id != topics.MAP_FRAME:
@@ -262,9 +271,17 @@ class SimNode(Node):
         if self.lead_goal is not None and abs(self.lead_goal - x) < 1e-6:
             return
         if not v.arrived:
-            self.goals_refused += 1
-            self.get_logger().warn(f"{topics.LEAD_GOAL_POSE}: refused x={x:.2f} m while driving to {self.lead_goal:.2f} m",
-                                   throttle_duration_sec=5.0)
+            ahead = self.lead_goal is not None and (x - self.lead_goal) * (v.goal - v.true_pose[0]) > 0
+            try:
+                if not ahead:
+                    raise ValueError("not further on in its direction of travel")
+                v.retarget(x - self.pose_source.drift[0])
+            except ValueError as exc:
+                self.goals_refused += 1
+                self.get_logger().warn(f"{topics.LEAD_GOAL_POSE}: refused x={x:.2f} m while driving to "
+                                       f"{self.lead_goal:.2f} m: {exc}", throttle_duration_sec=5.0)
+                return
+            self.lead_goal = x
             return
         self.lead_goal = x
         took = v.drive_to(x - self.pose_source.drift[0])
@@ -518,6 +535,15 @@ class SimNode(Node):
         msg.pose.pose = planar_to_pose(*self.pose_source.measure(self.vehicle.true_pose))
         msg.pose.covariance = covariance36(self.pose_source.covariance, unestimated=1e6)   # z, roll, pitch: not estimated
         self.lead_pose_pub.publish(msg)
+        tw = TwistWithCovarianceStamped()           # its wheels and gyro, of the same instant
+        tw.header.stamp, tw.header.frame_id = msg.header.stamp, topics.LEAD_FRAME
+        speed, rate = self.pose_source.measure_twist(self.vehicle.speed, 0.0)
+        tw.twist.twist.linear.x, tw.twist.twist.angular.z = speed, rate
+        var_v, var_w = self.pose_source.twist_variances
+        tw.twist.covariance = [0.0] * 36
+        for k in range(6):
+            tw.twist.covariance[7 * k] = {0: var_v, 5: var_w}.get(k, 1e6)     # vy, vz, roll, pitch: not measured
+        self.lead_twist_pub.publish(tw)
 
     def _publish_markers(self, t: float) -> None:
         stamp = _stamp(t)

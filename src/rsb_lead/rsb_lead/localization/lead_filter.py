@@ -5,8 +5,8 @@ gives fixes at 10 Hz with white noise; between fixes, and at speed, the newest f
 period old (10 cm at 2 m/s). Each axis of (x, y, yaw) is filtered on its own with the state
 (value, rate) under a white-acceleration model (Bar-Shalom, "Estimation with Applications to
 Tracking", 6.2.2): process noise spectral density accel_sigma^2 * period, measurement variance the
-fix's covariance diagonal; a measured rate (the base's wheel speed along the road) updates the
-rate as a second scalar measurement. The along-track accel_sigma is the lead's max_accel (it brakes and
+fix's covariance diagonal; measured rates (the base's wheel speed and gyro, `update_rates`)
+update the rates as scalar measurements. The along-track accel_sigma is the lead's max_accel (it brakes and
 accelerates at that); across the track and in yaw the lead drives its line (small values).
 `pose_at(t)` predicts the state to t without updating it.
 """
@@ -41,23 +41,19 @@ class LeadPoseFilter:
         p = np.einsum("ij,ajk,lk->ail", f, self.p, f) + self.q[:, None, None] * qd
         return x, p
 
-    def update(self, t: float, pose, covariance, rates=None, rate_variances=None) -> None:
-        """A fix (x, y, yaw) at time t with its 3x3 covariance (its diagonal is used), and optionally measured rates
-        of the axes (m/s, m/s, rad/s; NaN: not measured) with their variances (the base's wheel speed along x). A fix
-        older than the state is ignored."""
+    def update(self, t: float, pose, covariance) -> None:
+        """A fix (x, y, yaw) at time t with its 3x3 covariance (its diagonal is used). A fix older than the state
+        is ignored."""
         z = np.asarray(pose, dtype=float)
         r = np.diag(np.asarray(covariance, dtype=float)).copy()
         if z.shape != (3,) or not np.all(np.isfinite(z)) or not np.all(np.isfinite(r)):
             raise ValueError(f"pose and covariance must be finite (x, y, yaw) and 3x3, got {pose!r}")
         r = np.maximum(r, 1e-12)
-        rz = np.full(3, np.nan) if rates is None else np.asarray(rates, dtype=float).reshape(3)
-        rr = np.full(3, np.nan) if rate_variances is None else np.asarray(rate_variances, dtype=float).reshape(3)
         if self.t is None:
             self.t = float(t)
-            self.x[:, 0], self.x[:, 1] = z, np.where(np.isfinite(rz), rz, 0.0)
+            self.x[:, 0], self.x[:, 1] = z, 0.0
             self.p[:] = 0.0
-            self.p[:, 0, 0] = r
-            self.p[:, 1, 1] = np.where(np.isfinite(rz) & np.isfinite(rr), np.maximum(rr, 1e-12), 4.0)  # else up to 2
+            self.p[:, 0, 0], self.p[:, 1, 1] = r, 4.0        # rate unknown: up to 2 m/s (rad/s) at one sigma
             return
         if t < self.t:
             return
@@ -66,9 +62,21 @@ class LeadPoseFilter:
         for axis in range(3):
             innov = z[axis] - self.x[axis, 0]
             self._scalar(axis, 0, wrap_angle(innov) if axis == 2 else innov, r[axis])
+        self.x[2, 0] = wrap_angle(self.x[2, 0])
+
+    def update_rates(self, t: float, rates, rate_variances) -> None:
+        """Measured rates of the axes at time t (m/s, m/s, rad/s; NaN: not measured) with their variances, on their own
+        (the base's twist arrives on a topic of its own, stamped as its pose). Ignored before the first fix or when
+        older than the state."""
+        rz = np.asarray(rates, dtype=float).reshape(3)
+        rr = np.asarray(rate_variances, dtype=float).reshape(3)
+        if self.t is None or t < self.t:
+            return
+        self.x, self.p = self._predicted(float(t))
+        self.t = float(t)
+        for axis in range(3):
             if np.isfinite(rz[axis]) and np.isfinite(rr[axis]):
                 self._scalar(axis, 1, rz[axis] - self.x[axis, 1], max(rr[axis], 1e-12))
-        self.x[2, 0] = wrap_angle(self.x[2, 0])
 
     def _scalar(self, axis: int, j: int, innov: float, var: float) -> None:
         """The Kalman update of one axis by a measurement of its state component j (0 value, 1 rate)."""
