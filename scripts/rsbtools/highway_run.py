@@ -91,10 +91,10 @@ def highway_figures(bag: Path, scenario) -> dict:
                          scenario.robot.radius)
     lead = np.array(run["lead"]).reshape(-1, 4)
     lead_errors = []
-    for t, x, y, _ in run["localized"]:
+    for t, x, y, _ in run["localized"]:          # the truth interpolated to that instant (the lead may be driving)
         if len(lead):
-            k = int(np.argmin(np.abs(lead[:, 0] - t)))
-            lead_errors.append(math.hypot(x - lead[k, 1], y - lead[k, 2]))
+            lead_errors.append(math.hypot(x - np.interp(t, lead[:, 0], lead[:, 1]),
+                                          y - np.interp(t, lead[:, 0], lead[:, 2])))
     n = len(ids)
     placed = [figs["final_error_m"][i] for i in ids if i in figs["final_error_m"]]
     phase = final["phase"] if len(deployed) == len(run["plans"]) else "done"

@@ -76,7 +76,16 @@ from .command_link import Link
 from .coordination_space import MODES
 from .deployment import ACTIVE, DONE, FAILED, IDLE, STOP_FAULTS, STOPPED, DeployConfig, Deployment
 from .drive_through import DriveThroughDeployment
-from .lead_interfaces import ENDED, PHASE_CODES, barrel_progress, from_time, plan_bytes, scene_markers, state_message
+from .lead_interfaces import (
+    ENDED,
+    PHASE_CODES,
+    barrel_progress,
+    from_time,
+    plan_bytes,
+    scene_markers,
+    state_message,
+    to_time,
+)
 from .localization import DetectorParams, Localizer
 from .moving_zone import plan_moving_zone
 from .planner import choose_targets, config_for, plan_scenario, with_targets
@@ -181,6 +190,7 @@ class LeadNode(Node):
         self.create_subscription(LaserScan, topics.SCAN, self._on_scan, qos_profile("sensor"))
         self.moving = self.scenario.lead is not None    # the lead drives the shoulder, station by station
         self._goal_sent_at, self._localized_sent, self._localized_of = -math.inf, 0, None
+        self._goal_sent_x = None         # x of the base's goal sent last
         self._lead_pose = None           # (time, pose, covariance) of the latest /lead/pose
         if self.moving:
             self.goal_pub = self.create_publisher(PoseStamped, topics.LEAD_GOAL_POSE, rel)
@@ -650,8 +660,9 @@ class LeadNode(Node):
         d = self.deployment
         if not isinstance(d, DRIVING):
             return
-        if d.drive_goal is not None and now - self._goal_sent_at >= GOAL_PERIOD:
-            self._goal_sent_at = now
+        # a goal moved on (a lead that drives through) goes out at once; the same goal again every GOAL_PERIOD
+        if d.drive_goal is not None and (now - self._goal_sent_at >= GOAL_PERIOD or d.drive_goal != self._goal_sent_x):
+            self._goal_sent_at, self._goal_sent_x = now, d.drive_goal
             goal = PoseStamped()
             goal.header.stamp, goal.header.frame_id = self.get_clock().now().to_msg(), topics.MAP_FRAME
             goal.pose = planar_to_pose(d.drive_goal, self.scenario.lead.shoulder_y, self.scenario.lead.heading)
@@ -661,10 +672,10 @@ class LeadNode(Node):
         if self._localized_of is not d:
             self._localized_of, self._localized_sent = d, 0
         while self._localized_sent < len(d.localized):
-            _, _, pose, cov, _ = d.localized[self._localized_sent]
+            t, _, pose, cov, _ = d.localized[self._localized_sent]
             self._localized_sent += 1
-            msg = PoseWithCovarianceStamped()
-            msg.header.stamp, msg.header.frame_id = self.get_clock().now().to_msg(), topics.MAP_FRAME
+            msg = PoseWithCovarianceStamped()          # stamped when the lead localized itself (it may be driving)
+            msg.header.stamp, msg.header.frame_id = to_time(t), topics.MAP_FRAME
             msg.pose.pose = planar_to_pose(*pose)
             msg.pose.covariance = covariance36(cov, unestimated=0.0)
             self.localized_pub.publish(msg)
