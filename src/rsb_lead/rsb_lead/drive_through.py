@@ -266,6 +266,13 @@ class DriveThroughDeployment(SubSequence):
         open_ = [k for k in range(len(steps)) if k > self.k or k in self._running]
         self.drive_goal = float(min([self.x_end] + [steps[k].interval[1] - self.offset for k in open_]))
 
+    def _fail(self, now: float, reason: str) -> None:
+        """Fail before or while it runs (the lead node: a goal refused after the check, no radio link)."""
+        for d in self._running.values():
+            if d.phase in ACTIVE:
+                d.stop(now, reason)
+        self._end(now, FAILED, reason)
+
     def _end(self, now: float, phase: str, reason: str) -> None:
         self.drive_goal = None
         self._phase, self.reason = phase, reason
