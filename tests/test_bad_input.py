@@ -80,6 +80,11 @@ def test_bad_duration(tmp_path, capsys):
     assert "--duration must be > 0" in capsys.readouterr().err
 
 
+def test_drive_without_a_lead_block_is_refused(tmp_path, capsys):
+    line = _refused(tmp_path, GOOD, "--drive", capsys=capsys)
+    assert "--drive" in line and "no lead block" in line, line
+
+
 def test_missing_dds_profile_refused(tmp_path, capsys, monkeypatch):
     from rsbtools import cli, runner
     monkeypatch.setenv("RSB_DDS_PROFILE", str(tmp_path / "missing.xml"))
@@ -109,6 +114,7 @@ def _node(tmp_path, ros_domain, exe, *params):
     ("lead_node", [f"scenario:={GOOD}", "time_law:=quintic"], "time law must be one of cubic, trapezoid, got 'quintic'"),
     ("lead_node", [f"scenario:={GOOD}", "planner_mode:=fast"],
      "planner_mode must be one of prioritized, exhaustive, got 'fast'"),
+    ("lead_node", [f"scenario:={GOOD}", "lead_mode:=fly"], "lead_mode must be one of stop, drive, got 'fly'"),
     ("barrel_fleet", ["barrel_ids:=[1,2,1]"], "barrel_ids has duplicates: [1, 2, 1]"),
     ("barrel_fleet", ["barrel_ids:=[3,0]"], "barrel_id must be in 1..65535, got 0"),
 ])
