@@ -73,7 +73,7 @@ class DriveThroughDeployment(SubSequence):
         self.filter = LeadPoseFilter((scenario.lead.max_accel, CROSS_ACCEL, YAW_ACCEL))
         self._newest = None                # the newest pose fix
         self.drive_goal = None
-        self.x_end = max(st.interval[1] for st in plan.steps) - self.offset
+        self.x_end = float(plan.track[1][-1])           # vehicle x the plan ends at (its last step's station)
 
     # -- the Deployment interface -------------------------------------------------------------
     @property

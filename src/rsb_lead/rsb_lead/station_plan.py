@@ -278,7 +278,9 @@ def _drive_through(steps: list, stations: StationPlan, ids: list, lead, offset: 
     common = [(max(stations.intervals[index[i], 0] for i in st.barrels),
                min(stations.intervals[index[i], 1] for i in st.barrels)) for st in steps]
     makespan = [st.result.plan.makespan for st in steps]
-    x_end = max(hi for _, hi in common) - offset          # vehicle x: it ends inside the last interval
+    # vehicle x it ends at: the middle of the last step's interval, so the last device and its guard stay well inside
+    # the laser's cover (at the interval's far end it would be at the edge of it)
+    x_end = 0.5 * (common[-1][0] + common[-1][1]) - offset
     x, v, t = lead.start_x, 0.0, 0.0
     begin: list = [None] * len(steps)
     ts, xs = [0.0], [x]
