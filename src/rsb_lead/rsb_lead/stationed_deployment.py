@@ -107,6 +107,13 @@ class SubSequence:
     sub = None                            # the current step's deployment
     _steps: list                          # every step's deployment so far, in order (the current one last)
 
+    def on_lead_twist(self, now: float, speed: float, yaw_rate: float, variances) -> None:
+        """Its base's wheel speed and gyro rate: unused by a sequence that localizes itself standing."""
+
+    def scan_pose_at(self, now: float) -> tuple:
+        """The laser's map pose to read a scan taken at `now` with (a sequence that stands: its scan_pose)."""
+        return self.scan_pose
+
     @property
     def plan(self):
         """The plan of the current step (the lead node publishes it), or None."""
