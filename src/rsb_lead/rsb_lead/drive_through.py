@@ -37,14 +37,14 @@ from .deployment import (
     take_odometry,
 )
 from .localization.lead_filter import LeadPoseFilter
-from .stationed_deployment import SubSequence, laser_from_vehicle
+from .stationed_deployment import StationedSequence, laser_from_vehicle
 
 CROSS_ACCEL = 0.02      # m/s^2: the lead's white acceleration across its line (it drives the shoulder line)
 YAW_ACCEL = 0.005       # rad/s^2: likewise in yaw
 STEP_BEGIN_TOL = 1e-6   # m
 
 
-class DriveThroughDeployment(SubSequence):
+class DriveThroughDeployment(StationedSequence):
     def __init__(self, scenario, plan, cfg: DeployConfig, planner_for, work_area=None):
         """plan: a "drive" StationedPlan (its steps carry their intervals); planner_for(laser_pose, targets,
         standing) -> a planner for a step's Deployment (StationedDeployment's)."""
@@ -73,37 +73,12 @@ class DriveThroughDeployment(SubSequence):
         self.filter = LeadPoseFilter((scenario.lead.max_accel, CROSS_ACCEL, YAW_ACCEL))
         self._newest = None                # the newest pose fix
         self.drive_goal = None
-        self.x_end = float(plan.track[1][-1])           # vehicle x the plan ends at (its last step's station)
+        self.x_end = float(plan.track[1][-1])           # vehicle x the plan ends at (mid its last step's interval)
 
     # -- the Deployment interface -------------------------------------------------------------
     @property
     def phase(self) -> str:
         return self._phase
-
-    @property
-    def step(self):
-        return self.stationed.steps[self.k] if 0 <= self.k < len(self.stationed.steps) else None
-
-    @property
-    def guard(self) -> dict:
-        return self.sub.guard if self.sub is not None and self._phase == DONE else {}
-
-    @property
-    def guard_changed(self) -> bool:
-        return bool(self.sub is not None and self._phase == DONE and self.sub.guard_changed)
-
-    @guard_changed.setter
-    def guard_changed(self, value: bool) -> None:
-        if self.sub is not None:
-            self.sub.guard_changed = value
-
-    @property
-    def places(self):
-        return self.sub.places if self.sub is not None and self._phase == DONE else None
-
-    @property
-    def samples(self):
-        return self.sub.samples if self.sub is not None else None
 
     def start(self, now: float, tracks: dict | None = None) -> None:
         """Set off (tracks: ignored, every barrel is known from its drop)."""

@@ -136,7 +136,40 @@ class SubSequence:
         return out
 
 
-class StationedDeployment(SubSequence):
+class StationedSequence(SubSequence):
+    """A deployment of the closure from its stationed plan (`stationed`, step `k` the latest begun): once done, its
+    last step's formation guard watches."""
+    stationed = None
+    k = -1
+    _phase = None
+
+    @property
+    def step(self):
+        return self.stationed.steps[self.k] if 0 <= self.k < len(self.stationed.steps) else None
+
+    @property
+    def samples(self):
+        return self.sub.samples if self.sub is not None else None
+
+    @property
+    def guard(self) -> dict:
+        return self.sub.guard if self.sub is not None and self._phase == DONE else {}
+
+    @property
+    def guard_changed(self) -> bool:
+        return bool(self.sub is not None and self._phase == DONE and self.sub.guard_changed)
+
+    @guard_changed.setter
+    def guard_changed(self, value: bool) -> None:
+        if self.sub is not None:
+            self.sub.guard_changed = value
+
+    @property
+    def places(self):
+        return self.sub.places if self.sub is not None and self._phase == DONE else None
+
+
+class StationedDeployment(StationedSequence):
     def __init__(self, scenario, plan, cfg: DeployConfig, planner_for, station: StationConfig | None = None,
                  work_area=None, tracks: dict | None = None):
         """plan: station_plan.StationedPlan of the scenario (it has a lead block); planner_for(laser_pose, targets,
@@ -188,31 +221,6 @@ class StationedDeployment(SubSequence):
         if self.stage == DEPLOY and self.sub is not None and self.sub.phase != DONE:
             return self.sub.phase
         return EXECUTE                                 # driving, settling, or between stations
-
-    @property
-    def samples(self):
-        return self.sub.samples if self.sub is not None else None
-
-    @property
-    def guard(self) -> dict:
-        return self.sub.guard if self.sub is not None and self._phase == DONE else {}
-
-    @property
-    def guard_changed(self) -> bool:
-        return bool(self.sub is not None and self._phase == DONE and self.sub.guard_changed)
-
-    @guard_changed.setter
-    def guard_changed(self, value: bool) -> None:
-        if self.sub is not None:
-            self.sub.guard_changed = value
-
-    @property
-    def places(self):
-        return self.sub.places if self.sub is not None and self._phase == DONE else None
-
-    @property
-    def step(self):
-        return self.stationed.steps[self.k] if 0 <= self.k < len(self.stationed.steps) else None
 
     def start(self, now: float, tracks: dict | None = None) -> None:
         """Begin with the drive to the first station (tracks: ignored, every barrel is known from its drop)."""
