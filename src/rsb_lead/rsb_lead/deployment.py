@@ -543,7 +543,7 @@ class Deployment:
     # -- helpers ----------------------------------------------------------------------------
     def _rest_at(self, t: float) -> None:
         """The barrels stand from t on (the end of the plan's periods, or of a correction move)."""
-        if t != self._rest_since and (t > self._rest_since or self._rest_since == math.inf):
+        if t > self._rest_since or self._rest_since == math.inf:
             self._rest_since, self._rest = t, {}
 
     def _rest_fix(self, i: int) -> tuple:

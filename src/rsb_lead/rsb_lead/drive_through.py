@@ -210,18 +210,16 @@ class DriveThroughDeployment(StationedSequence):
             d.log.clear()
         return cmds
 
-    def _laser_x(self, now: float):
-        v = self.vehicle_pose_at(now)
-        return None if v is None else laser_from_vehicle(v, self.mount)[0]
-
     def _begin_steps(self, now: float) -> None:
         """Begin, in order, every step whose interval the laser has entered."""
-        x = self._laser_x(now)
+        vehicle = self.vehicle_pose_at(now)
+        if vehicle is None:
+            return
+        pose = laser_from_vehicle(vehicle, self.mount)
         steps = self.stationed.steps
-        while x is not None and self.k + 1 < len(steps) and x >= steps[self.k + 1].interval[0] - STEP_BEGIN_TOL:
+        while self.k + 1 < len(steps) and pose[0] >= steps[self.k + 1].interval[0] - STEP_BEGIN_TOL:
             self.k += 1
             st = steps[self.k]
-            pose = laser_from_vehicle(self.vehicle_pose_at(now), self.mount)
             targets = {i: self.goals[i] for i in st.barrels}
             standing = {i: tr.fix for i, tr in self.tracks.items() if i not in targets and tr.fix is not None}
             d = Deployment(list(st.barrels), self.cfg, self.planner_for(tuple(st.laser_pose), targets, standing),
@@ -230,7 +228,7 @@ class DriveThroughDeployment(StationedSequence):
             self._steps.append(d)
             self._running[self.k] = d
             d.start(now, {i: self.tracks[i] for i in st.barrels})
-            self.localized.append((now, self.k, self.vehicle_pose_at(now), self.filter.covariance_at(now), 0))
+            self.localized.append((now, self.k, vehicle, self.filter.covariance_at(now), 0))
             self.log.append(("info", f"step {self.k + 1} of {len(steps)} begins with the laser at x = {pose[0]:.1f} m "
                                      f"(its interval {st.interval[0]:.1f} to {st.interval[1]:.1f} m): barrels "
                                      f"{list(st.barrels)}"))
