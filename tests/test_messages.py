@@ -136,6 +136,7 @@ FIELD_CHANGES = [
     ("use_waypoint_yaw", False), ("relative", True), ("measured_pose.x", 1.5000001), ("measured_pose.y", 0.0),
     ("measured_pose.yaw", 0.31), ("waypoint.x", 2.0), ("waypoint.y", 9.0), ("waypoint.yaw", -1.1),
     ("header.stamp.sec", 13), ("header.stamp.nanosec", 1), ("header.frame_id", "odom"), ("time_law", 1),
+    ("measured_stamp.sec", 12), ("measured_stamp.nanosec", 7),
 ]
 
 

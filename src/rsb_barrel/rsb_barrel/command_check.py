@@ -84,13 +84,16 @@ def check_command(cmd, barrel_id: int, last_accepted_seq: int, motion_enabled: b
 
 def command_record(barrel_id: int, seq: int, mode: int, measured_pose, waypoint=None, duration: float = 0.0,
                    use_waypoint_yaw: bool = False, stamp=(0, 0), relative: bool = False,
-                   law: int = time_law.CUBIC, reset_pose: bool = False):
-    """A sealed command with BarrelCommand's fields, for in-process use (harness, experiments, tests)."""
+                   law: int = time_law.CUBIC, reset_pose: bool = False, measured_stamp: float = 0.0):
+    """A sealed command with BarrelCommand's fields, for in-process use (harness, experiments, tests); measured_stamp
+    in s (0: not carried)."""
     def pose(p):
         return SimpleNamespace(x=float(p[0]), y=float(p[1]), yaw=float(p[2]) if len(p) > 2 else 0.0)
+    sec, nanosec = divmod(round(measured_stamp * 1e9), 10**9)
     cmd = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=stamp[0], nanosec=stamp[1]),
                                                  frame_id="map"),
                           barrel_id=barrel_id, seq=seq, mode=mode, measured_pose=pose(measured_pose),
+                          measured_stamp=SimpleNamespace(sec=sec, nanosec=nanosec),
                           waypoint=pose(waypoint if waypoint is not None else measured_pose),
                           use_waypoint_yaw=use_waypoint_yaw, relative=relative, duration=float(duration),
                           time_law=law, reset_pose=reset_pose, crc32=0)

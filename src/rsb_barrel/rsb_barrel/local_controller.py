@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rsb_common.geometry import to_map_frame, to_robot_frame, wrap_angle
+from rsb_common.geometry import carried, to_map_frame, to_robot_frame, wrap_angle
+from rsb_common.odometry_buffer import OdometryBuffer
 from rsb_common.paths import plan_local_path
 from rsb_common.scenario import RobotParams
 from rsb_msgs.msg import BarrelCommand, BarrelStatus
@@ -23,6 +24,7 @@ from .schemes import SCHEMES, OriginalSegment, RevisedSegment, TrackingGains, Tr
 from .trajectory import time_law_s, waypoints, wheel_setpoints
 
 # rsb_msgs/BarrelStatus STATE_* and FAULT_* (a test keeps them equal).
+MEASUREMENT_HORIZON = 5.0   # s of own odometry kept: a measured pose may be this old on arrival (the lead resends for 3 s)
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,7 @@ class LocalController:
         self.pid = WheelPID(cfg.kp, cfg.ki, cfg.kd, cfg.control_period, form=cfg.pid_form)
         self.odom = DeadReckoning(cfg.wheel_radius, cfg.track_width)            # map frame: reset to every fix
         self.odom_continuous = DeadReckoning(cfg.wheel_radius, cfg.track_width)  # odom frame (REP-105): never reset
+        self.odom_history = OdometryBuffer(MEASUREMENT_HORIZON, max_extrapolation_s=0.0)   # odom_continuous by time
         self.pose_known = False
         self.wheels = None               # latest encoder wheel angles (left, right), rad
         self.wheels_time = None
@@ -101,6 +104,7 @@ class LocalController:
         self.wheels_time = now
         self.odom.update(left_angle, right_angle)
         self.odom_continuous.update(left_angle, right_angle)
+        self.odom_history.add(now, self.odom_continuous.pose)
 
     def _segment_start(self, now: float, cmd) -> float:
         """When the segment began on the shared clock: its command's stamp (the plan's time, so a command the radio
@@ -123,6 +127,8 @@ class LocalController:
             cmd = _Relative(cmd, (float(x), float(y), measured[2] + cmd.waypoint.yaw))
         else:
             measured = (cmd.measured_pose.x, cmd.measured_pose.y, cmd.measured_pose.yaw)
+            if verdict.accepted:
+                measured, verdict = self._measured_now(now, cmd, measured)
         plan = None
         if verdict.accepted and cmd.mode in (BarrelCommand.MODE_MOVE, BarrelCommand.MODE_TURN_IN_PLACE):
             plan, verdict = self._plan(cmd, measured)
@@ -152,6 +158,25 @@ class LocalController:
                 self.pid.reset()
         self.log.append(("debug", f"accepted seq {cmd.seq} {MODE_NAMES[cmd.mode]}"))
         return verdict
+
+    def _measured_now(self, now: float, cmd, measured) -> tuple[tuple, Verdict]:
+        """The lead's measured pose, of its measured_stamp, carried to now by our own odometry since that instant (the
+        radio's delay and the lead's resends cost no error); not carried when unstamped (0) or before any encoder
+        reading. Refused when stamped after now (beyond one control period of clock offset) or before the odometry
+        kept."""
+        ts = getattr(cmd, "measured_stamp", None)
+        t = 0.0 if ts is None else ts.sec + 1e-9 * ts.nanosec
+        oldest = self.odom_history.oldest_stamp
+        if t <= 0.0 or oldest is None:
+            return measured, Verdict(True)
+        if t > now + self.cfg.control_period:
+            return measured, Verdict(False, BarrelStatus.REJECT_OUT_OF_RANGE,
+                                     f"measured_stamp {t:.3f} s is after the command's arrival at {now:.3f} s")
+        if t < oldest - self.cfg.control_period:
+            return measured, Verdict(False, BarrelStatus.REJECT_OUT_OF_RANGE,
+                                     f"measured pose {now - t:.2f} s old: older than the {now - oldest:.1f} s of "
+                                     "odometry kept")
+        return carried(measured, self.odom_history.at(t), self.odom_history.at(now)), Verdict(True)
 
     def reject(self, seq: int, verdict: Verdict) -> Verdict:
         """Report a rejected command (here or by the radio guard): nothing else changes."""

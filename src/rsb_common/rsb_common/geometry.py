@@ -42,6 +42,13 @@ def to_map_frame(start, points) -> np.ndarray:
     return np.column_stack([x, y, wrap_angle(yaw + pts[:, 2])])
 
 
+def carried(pose, odom_then, odom_now) -> tuple:
+    """pose (x, y, yaw) of an instant moved on by the odometry's motion since it, odom_then to odom_now (both in the odometry's own frame): pose composed with odom_then^-1 odom_now."""
+    dx, dy = to_robot_frame(odom_then, odom_now[:2])
+    x, y = to_map_frame(pose, [(dx, dy)])[0]
+    return float(x), float(y), float(wrap_angle(pose[2] + wrap_angle(odom_now[2] - odom_then[2])))
+
+
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     """Yaw (rad) of a rotation quaternion, about the z axis (REP-103)."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -23,7 +23,7 @@ from pathlib import Path
 MAC_BYTES = 16                 # 128 bits of the 256-bit HMAC-SHA256 (the size of rsb_msgs' uint8[16] mac)
 KEY_BYTES = 32                 # a fresh key: 256 bits
 MIN_KEY_BYTES = 16             # a shorter key file is refused
-_LABELS = {"command": b"rsb/BarrelCommand/1", "heartbeat": b"rsb/Heartbeat/1", "status": b"rsb/BarrelStatus/1"}
+_LABELS = {"command": b"rsb/BarrelCommand/2", "heartbeat": b"rsb/Heartbeat/1", "status": b"rsb/BarrelStatus/1"}
 _POSE = struct.Struct("<ddd")
 
 
@@ -34,6 +34,10 @@ class RadioKeyError(ValueError):
 def _header(h) -> bytes:
     frame = h.frame_id.encode("utf-8")
     return struct.pack("<iIH", h.stamp.sec, h.stamp.nanosec, len(frame)) + frame
+
+
+def _stamp(t) -> bytes:
+    return struct.pack("<iI", 0, 0) if t is None else struct.pack("<iI", t.sec, t.nanosec)
 
 
 def _pose(p) -> bytes:
@@ -48,7 +52,7 @@ def _text(s: str) -> bytes:
 def _command_body(cmd) -> bytes:
     return (_header(cmd.header)
             + struct.pack("<HQQI", cmd.barrel_id, getattr(cmd, "session", 0), getattr(cmd, "barrel_boot", 0), cmd.seq)
-            + _pose(cmd.measured_pose) + _pose(cmd.waypoint)
+            + _pose(cmd.measured_pose) + _stamp(getattr(cmd, "measured_stamp", None)) + _pose(cmd.waypoint)
             + struct.pack("<?dB?B?", bool(cmd.use_waypoint_yaw), cmd.duration, cmd.mode,
                           bool(getattr(cmd, "relative", False)), cmd.time_law, bool(getattr(cmd, "reset_pose", False))))
 

@@ -117,7 +117,7 @@ def lead_period(h: Harness, dep: Deployment, ctls: list, ids: list, seq: dict, l
         seq[cmd.barrel_id] += 1
         rec = command_record(cmd.barrel_id, seq[cmd.barrel_id], cmd.mode, cmd.measured, cmd.waypoint,
                              cmd.duration, use_waypoint_yaw=cmd.use_waypoint_yaw, relative=cmd.relative,
-                             law=cmd.time_law, reset_pose=cmd.reset_pose)
+                             law=cmd.time_law, reset_pose=cmd.reset_pose, measured_stamp=cmd.measured_time)
         verdict = ctls[index[cmd.barrel_id]].on_command(now, rec)
         if verdict.accepted:
             dep.on_acknowledged(cmd.barrel_id, now)

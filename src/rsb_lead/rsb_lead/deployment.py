@@ -28,13 +28,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsb_common import time_law
-from rsb_common.geometry import inside_or_near, wrap_angle
+from rsb_common.geometry import carried, inside_or_near, wrap_angle
+from rsb_common.odometry_buffer import OdometryBuffer
 from rsb_msgs.msg import BarrelCommand, BarrelStatus, LeadState
 
 from . import formation_guard as fg
 from .lead_interfaces import PHASE_NAMES
 from .localization import HeadingEstimator, IdentificationError, Identifier, associate
-from .localization.odometry_buffer import OdometryBuffer
 from .travel_scale import TravelScale
 
 # Barrel faults that stop the whole team (BarrelStatus.FAULT_*, kept equal by a test).
@@ -47,6 +47,7 @@ IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE, REPLACE = (PHASE_
     LeadState.PHASE_REPLACE))
 ACTIVE = (IDENTIFY, PLAN, EXECUTE, CORRECT, REPLACE)     # a fault or an operator's stop stops these
 MAX_ODOM_LAG = 0.5   # s: past its newest pose, odometry is carried by its twist for this long at most (a turn ends)
+FIX_GAP = 0.25       # s: a barrel's fixes this far apart at most are interpolated between (a scan is 27 ms)
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,7 @@ class Command:
     use_waypoint_yaw: bool = False    # order-3 local path: arrive tangent to the global path
     time_law: int = time_law.TRAPEZOID  # stamped by Deployment.tick with DeployConfig.time_law
     reset_pose: bool = False          # the barrel takes `measured` without its discrepancy check (re-placement)
+    measured_time: float = 0.0        # s, the instant `measured` is of (the barrel carries it on by its odometry; 0: none)
 
 
 @dataclass
@@ -94,6 +96,7 @@ class BarrelTrack:
     odom_stamp: float | None = None   # s, the barrel's stamp of that odometry (it crossed the radio since)
     odom_rates: tuple = (0.0, 0.0)    # (v m/s, omega rad/s): its twist then
     odom_history: OdometryBuffer = field(default_factory=lambda: OdometryBuffer(max_extrapolation_s=MAX_ODOM_LAG))
+    fixes: OdometryBuffer = field(default_factory=lambda: OdometryBuffer(max_extrapolation_s=0.0))  # (x, y, 0) by time
     # the lead set the barrel down away from where its odometry knows (it carried it): its commands reset its pose
     # until it acknowledges one, so that its discrepancy check does not fire on the lead's own doing
     reposition: bool = False
@@ -102,6 +105,11 @@ class BarrelTrack:
         """The barrel's odometry (x, y, yaw) at time t: interpolated in its history, carried past its newest pose;
         the latest odometry taken when there is no history (a track built by hand)."""
         return self.odom_history.at(t) if len(self.odom_history) else self.odom
+
+    def set_fix(self, xy, t: float) -> None:
+        """A laser fix of instant t, paired with the odometry of that instant, into the fix history."""
+        self.fix, self.fix_time, self.odom_at_fix = (float(xy[0]), float(xy[1])), float(t), self.odom_when(t)
+        self.fixes.add(t, (*self.fix, 0.0))
     travel: TravelScale = field(default_factory=TravelScale)   # true over dead-reckoned travel (travel_scale)
 
 
@@ -208,7 +216,7 @@ class Deployment:
             d = self._detections[j]
             # the odometry of the scan's instant, not the latest to arrive: that one is a radio delay old, and a
             # chord's direction paired with an older yaw is a heading error of the turn rate times the delay
-            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom_when(now)
+            tr.set_fix((d.x, d.y), now)
             yaw = tr.odom_at_fix[2] if tr.odom_at_fix is not None else None
             if self.phase in (EXECUTE, CORRECT):        # identification sets the heading from its own nudges
                 # forward or reverse: the barrel's odometry says (a correction, or the end of a planned motion
@@ -235,7 +243,7 @@ class Deployment:
         for i, j in fg.reacquire(lost, [(d.x, d.y) for d in self._detections], set(assoc.matches.values()),
                                  radius).items():
             tr, d = self.tracks[i], self._detections[j]
-            tr.fix, tr.fix_time, tr.odom_at_fix = (d.x, d.y), now, tr.odom_when(now)
+            tr.set_fix((d.x, d.y), now)
 
     def _guard_scan(self, now: float, assoc) -> None:
         """The formation guard on this scan: find barrels the association lost near their places, judge all."""
@@ -419,7 +427,7 @@ class Deployment:
         for i in self.ids:
             bp = plan.barrels[i]
             seg = bp.segments[k] if k < len(bp.segments) else ("hold", None, None)
-            measured = self._measured(i)
+            measured, when = self._measured(i)
             tr = self.tracks[i]
             tr.travel.sample(tr.fix, tr.odom_at_fix)
             if seg[0] == "move":
@@ -429,11 +437,13 @@ class Deployment:
                 # it; if the turn asked is too sharp for a cubic, let the barrel take its parabola
                 turn = abs(wrap_angle(yaw - measured[2]))
                 out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (float(x), float(y), yaw), self.cfg.period,
-                                   use_waypoint_yaw=self.cfg.tangent_waypoints and turn < math.radians(60)))
+                                   use_waypoint_yaw=self.cfg.tangent_waypoints and turn < math.radians(60),
+                                   measured_time=when))
             elif seg[0] == "turn":
-                out.append(Command(i, BarrelCommand.MODE_TURN_IN_PLACE, measured, (*measured[:2], bp.path.heading), self.cfg.period))
+                out.append(Command(i, BarrelCommand.MODE_TURN_IN_PLACE, measured, (*measured[:2], bp.path.heading),
+                                   self.cfg.period, measured_time=when))
             else:
-                out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0))
+                out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0, measured_time=when))
         return out
 
     def _correct(self, now: float) -> list:
@@ -456,16 +466,17 @@ class Deployment:
         self._rest_at(now + self.cfg.correction_duration)
         out = []
         for i in self.ids:
-            measured = self._measured(i)
+            measured, when = self._measured(i)
             if self.cfg.rest_average:       # it stood since the window began: the mean is where it stands
                 measured = (*fixes[i], measured[2])
             tr = self.tracks[i]
             tr.travel.sample(tr.fix, tr.odom_at_fix)
             if errors[i] > self.cfg.final_tolerance:
                 tx, ty = tr.travel.waypoint(measured, self.plan.targets[i])
-                out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (tx, ty, measured[2]), self.cfg.correction_duration))
+                out.append(Command(i, BarrelCommand.MODE_MOVE, measured, (tx, ty, measured[2]), self.cfg.correction_duration,
+                                   measured_time=when))
             else:
-                out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0))
+                out.append(Command(i, BarrelCommand.MODE_HOLD, measured, measured, 0.0, measured_time=when))
         self.log.append(("info", f"correction {self._corrections}: " + ", ".join(
             f"{i}: {e * 100:.1f} cm" for i, e in errors.items()) + "; travel scale " + ", ".join(
             f"{i}: {self.tracks[i].travel.scale:.3f}" for i in self.ids)))
@@ -553,25 +564,31 @@ class Deployment:
         return tuple(map(float, np.mean(rest, axis=0))) if rest else tuple(self.tracks[i].fix)
 
     def _hold(self, i: int) -> Command:
-        m = self._measured(i)
-        return Command(i, BarrelCommand.MODE_HOLD, m, m, 0.0)
+        m, when = self._measured(i)
+        return Command(i, BarrelCommand.MODE_HOLD, m, m, 0.0, measured_time=when)
 
-    def _measured(self, i: int) -> tuple:
-        """The barrel's pose at the latest scan: its latest fix and heading estimate, both of the fix's instant, carried
-        to the scan's instant by its odometry between the two (OdometryBuffer: interpolated, or carried past the newest
-        pose by its twist for MAX_ODOM_LAG at most, as the radio delivers it late). The lead never sends a stale pose as
-        a measurement, and never carries the heading over the radio's delay twice."""
+    def _measured(self, i: int) -> tuple[tuple, float]:
+        """(pose, instant): the barrel's pose at the latest scan, or at its newest odometry if that is earlier, and that
+        instant; the barrel carries it on to the command's arrival by its own odometry (measured_stamp). Nothing is
+        forecast over the radio's delay: the heading is the estimate's map-from-odometry rotation plus the odometry's
+        yaw of that instant, the position the fix of that instant (interpolated between scans) or the latest fix
+        moved there by the odometry since. Only without a fix near the newest odometry (hidden then) is the pose of
+        the latest fix's instant, its odometry carried by the newest twist (MAX_ODOM_LAG at most). Without odometry or
+        heading: the fix, of its instant."""
         tr = self.tracks[i]
         heading = tr.heading.heading if tr.heading.heading is not None else 0.0
         x, y = tr.fix
-        now, then = tr.odom_when(self._scan_time), tr.odom_when(tr.fix_time)     # one history: a consistent pair
-        if now is None or then is None or tr.heading.heading is None:
-            return (float(x), float(y), float(heading))
-        rot = tr.heading.carried(then[2]) - then[2]        # map-from-odom rotation: map heading less odometry yaw
-        dx, dy = now[0] - then[0], now[1] - then[1]         # the odometry's displacement since the fix
-        x += math.cos(rot) * dx - math.sin(rot) * dy
-        y += math.sin(rot) * dx + math.cos(rot) * dy
-        return (float(x), float(y), float(wrap_angle(rot + now[2])))
+        newest = tr.odom_history.newest
+        if newest is None or tr.heading.heading is None:
+            return (float(x), float(y), float(heading)), tr.fix_time
+        when = min(self._scan_time, newest[0])
+        then = tr.odom_when(tr.fix_time)
+        if when < tr.fix_time and tr.fixes.covers(when, FIX_GAP):
+            fx, fy, _ = tr.fixes.at(when)
+            return (float(fx), float(fy), tr.heading.carried(tr.odom_when(when)[2])), float(when)
+        if when < tr.fix_time:
+            when = tr.fix_time
+        return carried((float(x), float(y), tr.heading.carried(then[2])), then, tr.odom_when(when)), float(when)
 
     def _sample_index(self, now: float) -> int:
         """Index of `now` in the plan's 0.1 s samples."""

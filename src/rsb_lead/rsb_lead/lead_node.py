@@ -749,6 +749,8 @@ class LeadNode(Node):
         cmd.header.stamp = self.get_clock().now().to_msg()
         cmd.header.frame_id = topics.MAP_FRAME
         pose_to_msg(c.measured, cmd.measured_pose)
+        if c.measured_time > 0.0:
+            cmd.measured_stamp = Time(nanoseconds=round(c.measured_time * 1e9)).to_msg()
         pose_to_msg(c.waypoint, cmd.waypoint)
         self.last_cmd[c.barrel_id] = seal_command(cmd, self.key)
         if not link.boot_id:        # the barrel would refuse it: sent by _retransmit once its first status names it

@@ -1,13 +1,13 @@
-"""The lead pairs each laser fix with the barrel's odometry of the same instant (localization/odometry_buffer.py), so
+"""The lead pairs each laser fix with the barrel's odometry of the same instant (rsb_common/odometry_buffer.py), so
 the heading it sends is the barrel's at the scan although the odometry crosses the radio 0.1-0.5 s late."""
 import math
 
 import numpy as np
 import pytest
 
-from rsb_lead.deployment import CORRECT, MAX_ODOM_LAG, Deployment
+from rsb_common.odometry_buffer import OdometryBuffer
+from rsb_lead.deployment import CORRECT, Deployment
 from rsb_lead.localization.circle_fit import Detection
-from rsb_lead.localization.odometry_buffer import OdometryBuffer
 
 
 def test_the_buffer_interpolates_carries_by_its_twist_for_a_bounded_time_and_refuses_reordered_poses():
@@ -39,8 +39,8 @@ def _detection(x, y):
 
 def _drive(w_of_t, v_of_t, lag, t_end, scan_rate=37.5, odom_rate=10.0, seed=0):
     """One barrel driven by (v(t), w(t)) from the origin heading 0; the lead sees every scan at once and the
-    odometry (exact, in the barrel's own frame turned by 0.7 rad) `lag` s late. Returns the sent and true headings at
-    each scan after 2 s."""
+    odometry (exact, in the barrel's own frame turned by 0.7 rad) `lag` s late. Returns the sent heading at each scan
+    after 2 s, and the true one at the instant it is of (the barrel carries it on from there)."""
     rng = np.random.default_rng(seed)
     dep = Deployment([1])
     dep.phase = CORRECT
@@ -76,7 +76,10 @@ def _drive(w_of_t, v_of_t, lag, t_end, scan_rate=37.5, odom_rate=10.0, seed=0):
             next_scan += 1 / scan_rate
             dep.on_scan(t, [_detection(*(pose[k, :2] + rng.normal(0, 0.005, 2)))])
             if t > 2.0:
-                out.append((dep._measured(1)[2], pose[k, 2]))
+                (x, y, yaw), when = dep._measured(1)
+                assert t - lag - 0.1 - 1e-9 <= when <= t + 1e-9        # of the newest odometry at the latest
+                true = pose[round(when / dt)]
+                out.append((yaw, true[2], math.hypot(x - true[0], y - true[1])))
     return np.array(out)
 
 
@@ -88,9 +91,11 @@ def _errors_deg(out):
 def test_on_an_arc_the_heading_sent_is_the_barrels_at_the_scan(lag):
     """0.5 rad/s at 0.35 m/s; within the chords' own noise at any lag. Carrying a chord-fused heading over the odometry's whole age counted the turn twice:
     8.4 deg off at 0.3 s, the failure of a lossy-radio run (81 deg sent against a true 72)."""
-    err = _errors_deg(_drive(lambda t: 0.5, lambda t: 0.35, lag, 6.0))
+    out = _drive(lambda t: 0.5, lambda t: 0.35, lag, 6.0)
+    err = _errors_deg(out)
     on_time = _errors_deg(_drive(lambda t: 0.5, lambda t: 0.35, 0.0, 6.0))     # the chords' own noise (5-mm fixes)
     assert err.max() < 2.5 and np.median(err) < np.median(on_time) + 0.3, (lag, err.max(), np.median(err))
+    assert out[:, 2].max() < 0.02, out[:, 2].max()         # the fix of that instant: its own noise (5 mm a side)
 
 
 @pytest.mark.parametrize("lag", [0.2, 0.4])
@@ -100,14 +105,18 @@ def test_turning_in_place_the_heading_sent_follows_the_late_odometry_to_the_scan
     assert err.max() < 1.0, (lag, err.max())                      # no chord, no chord noise
 
 
-def test_when_a_turn_starts_or_ends_the_error_is_the_turn_over_the_odometrys_age_at_most():
-    """A step in the turn rate the lead cannot know until the odometry of that instant arrives: bounded by
-    w * lag while it is in flight, gone once it is in."""
-    lag, w = 0.3, 0.5
-    out = _drive(lambda t: w if 3.0 <= t < 4.5 else 0.0, lambda t: 0.35, lag, 7.0)
+@pytest.mark.parametrize("v", [0.35, 0.0])
+def test_when_a_turn_starts_or_ends_the_heading_sent_is_no_forecast(v):
+    """A step in the turn rate the lead cannot know until the odometry of that instant arrives. The pose sent is of the
+    newest odometry's instant, never carried past it by an old twist: a turn that ends is not forecast on (before, up
+    to w * lag: 24 deg sent against a barrel that had stopped turning, 45 % loss, 0.3 s). On the move the chords'
+    noise and the half-chord of a fix whose odometry is late remain; turning in place, none."""
+    lag, w = 0.3, 1.1
+    out = _drive(lambda t: w if 3.0 <= t < 4.5 else 0.0, lambda t: v, lag, 7.0)
     err = _errors_deg(out)
-    assert err.max() <= math.degrees(w * lag) + 2.5, err.max()   # plus the chords' noise
-    assert err[-40:].max() < 2.5                                  # after the turn, once its odometry is in
+    assert err.max() < (3.0 if v else 0.5), err.max()
+    assert err[-40:].max() < 2.5
+    assert out[:, 2].max() < 0.02, out[:, 2].max()
 
 
 def test_an_unseen_barrel_is_carried_by_its_odometry_beyond_its_last_fix():
@@ -119,9 +128,12 @@ def test_an_unseen_barrel_is_carried_by_its_odometry_beyond_its_last_fix():
     dep.on_odom(1, (0.0, 0.0, 0.0), 10.0, (0.4, 0.0))
     dep.on_odom(1, (0.4, 0.0, 0.0), 11.0, (0.4, 0.0))
     dep._scan_time = 11.5                                          # no fix since 10.0; odometry 0.5 s old
-    x, y, yaw = dep._measured(1)
-    assert yaw == pytest.approx(0.5)
-    assert (x, y) == pytest.approx((2.0 + 0.6 * math.cos(0.5), 1.0 + 0.6 * math.sin(0.5)))
-    dep._scan_time = 20.0                                          # far past the newest pose: carried MAX_ODOM_LAG
-    d = math.dist(dep._measured(1)[:2], (2.0, 1.0))
-    assert d == pytest.approx(0.4 + 0.4 * MAX_ODOM_LAG)
+    (x, y, yaw), when = dep._measured(1)
+    assert yaw == pytest.approx(0.5) and when == 11.0              # of the newest odometry: the barrel carries it on
+    assert (x, y) == pytest.approx((2.0 + 0.4 * math.cos(0.5), 1.0 + 0.4 * math.sin(0.5)))
+    dep._scan_time = 10.5                                          # a scan before the newest odometry: of the scan
+    assert dep._measured(1)[1] == 10.5
+    assert dep._measured(1)[0][:2] == pytest.approx((2.0 + 0.2 * math.cos(0.5), 1.0 + 0.2 * math.sin(0.5)))
+    tr.fix_time = 12.0                                             # a fix past the newest odometry by 1 s: of the fix,
+    dep._scan_time = 12.0                                          # carried by the newest twist for MAX_ODOM_LAG
+    assert dep._measured(1) == (pytest.approx((2.0, 1.0, 0.5)), 12.0)

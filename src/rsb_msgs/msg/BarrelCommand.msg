@@ -17,6 +17,8 @@ uint64 session                 # the lead's session: its start time, ns since th
 uint64 barrel_boot             # the addressee's boot id (BarrelStatus.boot_id): a previous boot's command is a replay
 uint32 seq                     # per-barrel sequence number within the session, strictly increasing from 1
 PlanarPose measured_pose       # barrel pose measured by the lead's laser, map frame
+builtin_interfaces/Time measured_stamp  # the instant measured_pose is of (lead clock). The barrel carries it to the
+                               # command's arrival by its own odometry since then; 0: of the arrival (not carried)
 PlanarPose waypoint            # segment goal, map frame
 bool use_waypoint_yaw          # true: final heading waypoint.yaw is imposed (order-3 path, eq. 4-7)
 bool relative                  # true: no lead fix (identification at start): measured_pose is ignored, the barrel

@@ -1,4 +1,4 @@
-"""A barrel's odometry at a laser fix's instant (thesis 3.4.4: each fix is paired with the odometry of the same moment)."""
+"""A robot's dead-reckoned poses by stamp (thesis 3.4.4: a laser fix is paired with the odometry of its own instant; the lead for its fixes, the barrel for the lead's measured pose)."""
 from __future__ import annotations
 
 import bisect
@@ -11,7 +11,8 @@ from rsb_common.geometry import wrap_angle
 class OdometryBuffer:
     """The last `horizon_s` of one barrel's dead-reckoned poses (x, y, yaw) with their twists (v, omega), by stamp.
 
-    The odometry crosses the radio, so it reaches the lead 0.1-0.5 s after the scan of the same instant. `at(t)`
+    At the lead the odometry crosses the radio, so it arrives 0.1-0.5 s after the scan of the same instant; on the
+    barrel it is current, and carries the lead's measured pose from its instant to the command's arrival. `at(t)`
     interpolates between the two poses around t. Past the newest pose it carries that pose along a constant-curvature
     arc at its own twist, for `max_extrapolation_s` at most (a turn ends; an old twist is no forecast). Before the
     oldest pose it returns the oldest. Stamps are the barrel's, on the same clock as the lead's scans (sim time, or
@@ -29,6 +30,10 @@ class OdometryBuffer:
 
     def __len__(self) -> int:
         return len(self._t)
+
+    @property
+    def oldest_stamp(self) -> float | None:
+        return self._t[0] if self._t else None
 
     @property
     def newest(self) -> tuple | None:
@@ -52,6 +57,13 @@ class OdometryBuffer:
             self._pose.popleft()
             self._twist.popleft()
         return True
+
+    def covers(self, t: float, max_gap: float) -> bool:
+        """t lies within the history, between two poses at most max_gap s apart (or on one): at(t) interpolates."""
+        if not self._t or not self._t[0] <= t <= self._t[-1]:
+            return False
+        k = bisect.bisect_left(self._t, t)
+        return self._t[k] == t or self._t[k] - self._t[k - 1] <= max_gap
 
     def at(self, t: float) -> tuple | None:
         """The pose (x, y, yaw) at time t; None when empty."""
