@@ -644,3 +644,19 @@ def test_a_reversing_chord_is_told_by_the_odometry_not_the_callers_flag():
             wrong.append(abs(math.remainder(g - true_yaw, 2 * math.pi)))
     assert max(errors) < math.radians(5.0), math.degrees(max(errors))     # it holds (the fixes' noise twice)
     assert min(wrong[-20:]) > math.radians(90.0)
+
+
+def test_a_chord_the_late_odometry_has_not_seen_waits_for_it():
+    """A barrel starting off at 56 deg whose odometry of the fixes' instants has not arrived: extrapolated, the
+    odometry still stands (it even backs off 5 mm: backlash). That says no direction; the chord is not taken as a
+    reverse one (which pulled the heading 37 deg off on a lossy radio, 45 %, 0.3 s), and once the odometry has seen the
+    travel the chord from the same anchor counts."""
+    head, yaw0 = math.radians(56.0), 1.1                 # map heading; the odometry's yaw of the same instant
+    est = HeadingEstimator(heading=head, variance=math.radians(3.0) ** 2)
+    est.update((8.0, -3.0), yaw0, odom_xy=(0.0, 0.0))
+    u = (math.cos(head), math.sin(head))
+    h = est.update((8.0 + 0.12 * u[0], -3.0 + 0.12 * u[1]), yaw0, odom_xy=(-0.005 * math.cos(yaw0), -0.005 * math.sin(yaw0)))
+    assert h == pytest.approx(head)                      # no chord taken
+    d = 0.2
+    h = est.update((8.0 + d * u[0], -3.0 + d * u[1]), yaw0, odom_xy=(d * math.cos(yaw0), d * math.sin(yaw0)))
+    assert h == pytest.approx(head, abs=1e-6) and est.variance < math.radians(3.0) ** 2     # a forward chord, taken

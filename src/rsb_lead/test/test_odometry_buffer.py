@@ -16,6 +16,7 @@ def test_the_buffer_interpolates_carries_by_its_twist_for_a_bounded_time_and_ref
     assert b.add(1.0, (0.0, 0.0, math.pi - 0.1), (1.0, 0.2))
     assert b.add(1.1, (0.1, 0.0, -math.pi + 0.1), (1.0, 0.2))          # across +-pi
     assert b.at(1.05) == pytest.approx((0.05, 0.0, math.pi))           # the short way round, not through 0
+    assert b.covers(1.05, 0.11) and b.covers(1.1, 0.0) and not b.covers(1.05, 0.05) and not b.covers(1.2, 1.0)
     assert b.at(0.5) == pytest.approx((0.0, 0.0, math.pi - 0.1))       # before the history: its oldest pose
     x, y, yaw = b.at(1.4)                                              # 0.3 s past the newest, on an arc
     assert yaw == pytest.approx(-math.pi + 0.1 + 0.06)

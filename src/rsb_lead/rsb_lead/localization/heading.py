@@ -21,7 +21,9 @@ class HeadingEstimator:
       z = atan2(dy, dx) + (odometry rotation since the anchor) / 2 (on a constant-curvature arc the
       chord points half-way between the start and end headings), plus pi when driving in reverse. Whether
       it drove in reverse comes from the odometry when its position is given (its displacement between the
-      chord's ends against its mean yaw: the wheels know), else from the caller's flag.
+      chord's ends against its mean yaw: the wheels know), else from the caller's flag. An odometry displacement
+      under half the chord tells no direction (its odometry of that instant has not arrived, a barrel starting off
+      looks at rest): that chord waits, from the same anchor, until the odometry has seen the travel.
       Its variance is 2 fix_sigma_m^2 / s^2 for a chord of length s. psi moves toward z by the weight
       w = P / (P + 2 fix_sigma_m^2 / s^2): a complementary blend weighted by travel (long chords and
       uncertain odometry trust the laser). The chord's end becomes the next anchor.
@@ -82,7 +84,10 @@ class HeadingEstimator:
         if odom is not None and self._anchor_odom is not None and yaw is not None and ayaw is not None:
             mid = ayaw + 0.5 * float(wrap_angle(yaw - ayaw))
             dx, dy = odom[0] - self._anchor_odom[0], odom[1] - self._anchor_odom[1]
-            reverse = dx * math.cos(mid) + dy * math.sin(mid) < 0.0
+            along = dx * math.cos(mid) + dy * math.sin(mid)
+            if abs(along) < 0.5 * s:       # the odometry has not seen this travel (it comes late, or the wheels slip):
+                return self.heading        # no direction, no chord; the anchor stays for a longer one
+            reverse = along < 0.0
         z = math.atan2(y - ay, x - ax) + (math.pi if reverse else 0.0)
         if yaw is not None and ayaw is not None:
             z += 0.5 * float(wrap_angle(yaw - ayaw))
