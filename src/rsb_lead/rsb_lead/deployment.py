@@ -23,6 +23,7 @@ the commands tick() returns; the in-process field test drives the same object. P
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +49,7 @@ IDENTIFY, PLAN, EXECUTE, CORRECT, DONE, FAILED, STOPPED, IDLE, REPLACE = (PHASE_
 ACTIVE = (IDENTIFY, PLAN, EXECUTE, CORRECT, REPLACE)     # a fault or an operator's stop stops these
 MAX_ODOM_LAG = 0.5   # s: past its newest pose, odometry is carried by its twist for this long at most (a turn ends)
 FIX_GAP = 0.25       # s: a barrel's fixes this far apart at most are interpolated between (a scan is 27 ms)
+FUSE_WAIT = 0.6      # s: a fix waits this long at most for the odometry of its instant before its heading update
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,8 @@ class BarrelTrack:
     odom_rates: tuple = (0.0, 0.0)    # (v m/s, omega rad/s): its twist then
     odom_history: OdometryBuffer = field(default_factory=lambda: OdometryBuffer(max_extrapolation_s=MAX_ODOM_LAG))
     fixes: OdometryBuffer = field(default_factory=lambda: OdometryBuffer(max_extrapolation_s=0.0))  # (x, y, 0) by time
+    # fixes not yet fused into the heading, waiting for the odometry of their instant: (t, (x, y), chord, reverse)
+    pending: deque = field(default_factory=deque)
     # the lead set the barrel down away from where its odometry knows (it carried it): its commands reset its pose
     # until it acknowledges one, so that its discrepancy check does not fire on the lead's own doing
     reposition: bool = False
@@ -105,6 +109,24 @@ class BarrelTrack:
         """The barrel's odometry (x, y, yaw) at time t: interpolated in its history, carried past its newest pose;
         the latest odometry taken when there is no history (a track built by hand)."""
         return self.odom_history.at(t) if len(self.odom_history) else self.odom
+
+    def fuse(self, force_before: float = -math.inf) -> None:
+        """The pending fixes into the heading estimate, oldest first, each with the odometry of its own instant: once
+        that has arrived (interpolated), or for a fix older than force_before, carried by the newest twist (its
+        odometry is lost). A chord is a heading update, else the fix re-anchors (the odometry's rotation only). A chord
+        paired with a forecast odometry is a forecast's error in the heading for good: it waits for the real one."""
+        newest = self.odom_history.newest
+        while self.pending:
+            t, xy, chord, reverse = self.pending[0]
+            if newest is not None and t > newest[0] and t >= force_before:
+                return
+            self.pending.popleft()
+            odom = self.odom_when(t)
+            yaw = odom[2] if odom is not None else None
+            if chord:
+                self.heading.update(xy, yaw, reverse=reverse, odom_xy=odom[:2] if odom is not None else None)
+            elif self.heading.heading is not None:
+                self.heading.reanchor(xy, yaw)
 
     def set_fix(self, xy, t: float) -> None:
         """A laser fix of instant t, paired with the odometry of that instant, into the fix history."""
@@ -217,14 +239,13 @@ class Deployment:
             # the odometry of the scan's instant, not the latest to arrive: that one is a radio delay old, and a
             # chord's direction paired with an older yaw is a heading error of the turn rate times the delay
             tr.set_fix((d.x, d.y), now)
-            yaw = tr.odom_at_fix[2] if tr.odom_at_fix is not None else None
-            if self.phase in (EXECUTE, CORRECT):        # identification sets the heading from its own nudges
-                # forward or reverse: the barrel's odometry says (a correction, or the end of a planned motion
-                # fused after the execution, may be driven backwards); the plan's direction without odometry
-                tr.heading.update((d.x, d.y), yaw, reverse=self._reversing(i, now),
-                                  odom_xy=tr.odom_at_fix[:2] if tr.odom_at_fix is not None else None)
-            elif tr.heading.heading is not None:       # follow the odometry's rotation only, restart the chord
-                tr.heading.reanchor((d.x, d.y), yaw)
+            # identification sets the heading from its own nudges; otherwise a chord (EXECUTE, CORRECT), or the
+            # odometry's rotation only with the chord restarted. Forward or reverse: the barrel's odometry says (a
+            # correction, or the end of a planned motion fused after the execution, may be driven backwards); the
+            # plan's direction without odometry
+            if self.phase in (EXECUTE, CORRECT) or tr.heading.heading is not None:
+                tr.pending.append((now, (d.x, d.y), self.phase in (EXECUTE, CORRECT), self._reversing(i, now)))
+            tr.fuse(now - FUSE_WAIT)
         if self.cfg.rest_average and now >= self._rest_since:
             for i in assoc.matches:
                 self._rest.setdefault(i, []).append(self.tracks[i].fix)
@@ -672,6 +693,7 @@ def take_odometry(tr: BarrelTrack, pose, stamp: float, rates) -> bool:
         return False
     tr.odom, tr.odom_yaw = tuple(pose), float(pose[2])
     tr.odom_stamp, tr.odom_rates = float(stamp), (float(rates[0]), float(rates[1]))
+    tr.fuse()
     return True
 
 
@@ -694,6 +716,7 @@ def dropped_track(xy, yaw: float, odom=None, now: float = 0.0, yaw_sigma: float 
 
 def _heading_from_nudge(tr: BarrelTrack, moved) -> None:
     """A fresh heading estimate from a nudge straight ahead that moved the fix by `moved` (identification, 6.3)."""
+    tr.pending.clear()
     tr.heading = HeadingEstimator()
     tr.heading.heading, tr.heading.variance = math.atan2(moved[1], moved[0]), (0.005 / 0.15) ** 2 * 2
     tr.heading.update(tuple(tr.fix), tr.odom_at_fix[2] if tr.odom_at_fix is not None else tr.odom_yaw)

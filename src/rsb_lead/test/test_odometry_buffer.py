@@ -111,12 +111,13 @@ def test_when_a_turn_starts_or_ends_the_heading_sent_is_no_forecast(v):
     """A step in the turn rate the lead cannot know until the odometry of that instant arrives. The pose sent is of the
     newest odometry's instant, never carried past it by an old twist: a turn that ends is not forecast on (before, up
     to w * lag: 24 deg sent against a barrel that had stopped turning, 45 % loss, 0.3 s). On the move the chords'
-    noise and the half-chord of a fix whose odometry is late remain; turning in place, none."""
+    noise remain, the same as with no lag (each fix waits for the odometry of its instant); turning in place, none."""
     lag, w = 0.3, 1.1
     out = _drive(lambda t: w if 3.0 <= t < 4.5 else 0.0, lambda t: v, lag, 7.0)
+    on_time = _errors_deg(_drive(lambda t: w if 3.0 <= t < 4.5 else 0.0, lambda t: v, 0.0, 7.0))
     err = _errors_deg(out)
-    assert err.max() < (3.0 if v else 0.5), err.max()
-    assert err[-40:].max() < 2.5
+    assert err.max() < (3.0 if v else 0.5) and err.max() <= on_time.max() + 0.3, (err.max(), on_time.max())
+    assert np.median(err) <= np.median(on_time) + 0.3
     assert out[:, 2].max() < 0.02, out[:, 2].max()
 
 
