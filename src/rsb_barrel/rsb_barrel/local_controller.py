@@ -23,8 +23,9 @@ from .pid import WheelPID
 from .schemes import SCHEMES, OriginalSegment, RevisedSegment, TrackingGains, TrackingSegment
 from .trajectory import time_law_s, waypoints, wheel_setpoints
 
-# rsb_msgs/BarrelStatus STATE_* and FAULT_* (a test keeps them equal).
 MEASUREMENT_HORIZON = 5.0   # s of own odometry kept: a measured pose may be this old on arrival (the lead resends for 3 s)
+
+# rsb_msgs/BarrelStatus STATE_* and FAULT_* (a test keeps them equal).
 
 
 @dataclass(frozen=True)

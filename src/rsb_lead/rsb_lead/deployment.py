@@ -603,12 +603,12 @@ class Deployment:
         if newest is None or tr.heading.heading is None:
             return (float(x), float(y), float(heading)), tr.fix_time
         when = min(self._scan_time, newest[0])
-        then = tr.odom_when(tr.fix_time)
-        if when < tr.fix_time and tr.fixes.covers(when, FIX_GAP):
-            fx, fy, _ = tr.fixes.at(when)
-            return (float(fx), float(fy), tr.heading.carried(tr.odom_when(when)[2])), float(when)
         if when < tr.fix_time:
+            if tr.fixes.covers(when, FIX_GAP):
+                fx, fy, _ = tr.fixes.at(when)
+                return (float(fx), float(fy), tr.heading.carried(tr.odom_when(when)[2])), float(when)
             when = tr.fix_time
+        then = tr.odom_when(tr.fix_time)
         return carried((float(x), float(y), tr.heading.carried(then[2])), then, tr.odom_when(when)), float(when)
 
     def _sample_index(self, now: float) -> int:
